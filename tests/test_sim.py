@@ -1,0 +1,124 @@
+"""The warp.sim coupling: wrench/twist conventions of the integrator, replication, hinge angles."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from tests.water_reference import rotate
+from warp_animats import mesh, sim
+from warp_animats.world import World, eval_hinge_angles
+
+
+def _free_body(device, com_offset=True):
+    # an L-shaped density distribution is not available from one box: shift the body origin instead, so the
+    # centre of mass is away from the body origin and a mix-up of the two shows up as a torque
+    body = mesh.box((0.1, 0.04, 0.02))
+    body.apply_translation((0.03, -0.01, 0.005) if com_offset else (0, 0, 0))
+    return sim.build([sim.BodyDef("b", body, 1000.0, rotation=(0.2, 0.1, 0.3, 0.92))], [], device=device)
+
+
+def test_force_at_centre_of_mass_turns_nothing(device):
+    phys = _free_body(device)
+    phys.model.gravity = (0.0, 0.0, 0.0)
+    s0, s1 = phys.state(), phys.state()
+    for _ in range(100):
+        s0.body_f.assign(np.array([[0, 0, 0, 0.3, -0.2, 0.5]], dtype=np.float32))  # (torque, force) at the COM
+        phys.step(s0, s1, None, 1e-3)
+        s0, s1 = s1, s0
+    qd = s0.body_qd.numpy()[0]
+    assert np.abs(qd[:3]).max() < 1e-6  # no rotation
+    mass = phys.body_mass[0]
+    # body_qd's linear part is the velocity of the centre of mass
+    np.testing.assert_allclose(qd[3:], np.array([0.3, -0.2, 0.5]) / mass * 0.1, rtol=1e-4)
+
+
+def test_torque_is_about_the_centre_of_mass_in_world_frame(device):
+    phys = _free_body(device)
+    phys.model.gravity = (0.0, 0.0, 0.0)
+    s0, s1 = phys.state(), phys.state()
+    com_world_0 = _com_world(phys, s0)
+    tau = np.array([0.0, 0.0, 1e-4])
+    s0.body_f.assign(np.array([[*tau, 0, 0, 0]], dtype=np.float32))
+    phys.step(s0, s1, None, 1e-3)
+    w = s1.body_qd.numpy()[0, :3]
+    q = s0.body_q.numpy()[0, 3:]
+    inertia_world = _rot(q) @ phys.model.body_inertia.numpy()[0] @ _rot(q).T
+    np.testing.assert_allclose(w, np.linalg.solve(inertia_world, tau) * 1e-3, rtol=1e-3)
+    # a pure torque leaves the centre of mass where it was
+    np.testing.assert_allclose(_com_world(phys, s1), com_world_0, atol=1e-7)
+
+
+def _rot(q):
+    return np.stack([rotate(q, e) for e in np.eye(3)], axis=1)
+
+
+def _com_world(phys, state):
+    q = state.body_q.numpy()[0]
+    return q[:3] + rotate(q[3:], phys.body_com[0])
+
+
+def _two_plate_chain():
+    plate = mesh.box((0.05, 0.01, 0.03), segments=2)
+    bodies = [
+        sim.BodyDef("a", plate, 1000.0, position=(0.0, 0.0, 0.0)),
+        sim.BodyDef("b", plate, 1000.0, position=(-0.05, 0.0, 0.0)),
+    ]
+    hinges = [sim.HingeDef("j", 0, 1, anchor=(-0.025, 0.0, 0.0), axis=(0.0, 0.0, 1.0), limit_lower=-1.0,
+                           limit_upper=1.0)]  # fmt: skip
+    return bodies, hinges
+
+
+def test_replication_equals_add_builder(device):
+    bodies, hinges = _two_plate_chain()
+    tiled = sim.build(bodies, hinges, copies=3, device=device).model
+    one, *_ = sim._one_copy_builder(bodies, hinges)
+    ref = wp.sim.ModelBuilder(up_vector=sim.UP, gravity=-9.81)
+    for _ in range(3):
+        ref.add_builder(one)
+    ref._ground_created = True
+    ref = ref.finalize(device=device)
+    for name in ("body_q", "body_mass", "body_inertia", "body_com", "joint_parent", "joint_child", "joint_X_p",
+                 "joint_X_c", "joint_axis", "joint_q_start", "joint_qd_start", "joint_axis_start", "joint_type",
+                 "joint_limit_lower", "joint_limit_upper", "articulation_start", "joint_q"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(tiled, name).numpy(), getattr(ref, name).numpy(), err_msg=name)
+    assert tiled.shape_count == 0  # no ground plane shape whose body is -1
+
+
+def test_hinge_angle_reads_rotation_about_axis(device):
+    bodies, hinges = _two_plate_chain()
+    phys = sim.build(bodies, hinges, device=device)
+    state = phys.state()
+    q = state.body_q.numpy()
+    angle = 0.4
+    # rotate the child about the hinge (anchor (-0.025, 0, 0), axis z)
+    c, s = math.cos(angle), math.sin(angle)
+    anchor = np.array([-0.025, 0.0, 0.0])
+    rel = q[1, :3] - anchor
+    q[1, :3] = anchor + np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1], rel[2]])
+    q[1, 3:] = [0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)]
+    state.body_q.assign(q)
+    out = wp.zeros(1, dtype=float, device=device)
+    eval_hinge_angles(phys, state.body_q, out)
+    assert out.numpy()[0] == pytest.approx(angle, abs=1e-6)
+
+
+def test_hinge_holds_together_and_respects_limits(device):
+    bodies, hinges = _two_plate_chain()
+    world = World(bodies, hinges, device=device)
+    world.physics.model.gravity = (0.0, 0.0, 0.0)
+    # spin the child hard about z: the limit (1 rad) must stop it
+    qd = world.state.body_qd.numpy()
+    qd[1] = [0, 0, 20.0, 0, -20.0 * 0.025, 0]
+    world.state.body_qd.assign(qd)
+    worst_gap, worst_angle = 0.0, 0.0
+    for _ in range(600):
+        world.step(1.0 / 600.0)
+        q = world.state.body_q.numpy()
+        pa = q[0, :3] + rotate(q[0, 3:], np.array([-0.025, 0, 0]))
+        pb = q[1, :3] + rotate(q[1, 3:], np.array([0.025, 0, 0]))
+        worst_gap = max(worst_gap, np.linalg.norm(pa - pb))
+        worst_angle = max(worst_angle, abs(world.hinge_angles()[0, 0]))
+    assert worst_gap < 1e-3  # hinge point error under a violent limit impact, 2 % of the plate length
+    assert worst_angle < 1.0 + 0.05

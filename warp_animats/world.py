@@ -1,0 +1,116 @@
+"""A world of replicated articulated animats in water: the per-step pipeline outside the integrator.
+
+Each physics step: clear ``body_f``, add water forces (and the force terms given, e.g. muscles), integrate, swap
+states. Custom forces stay outside the integrator, as in Newton's examples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import warp as wp
+
+from . import mesh as meshlib
+from . import sim
+from .kernels import joints as joint_kernels
+from .water import TriangleArrays, Water, eval_water
+
+#: A force term: ``term(state)`` adds its wrenches to ``state.body_f``.
+ForceTerm = Callable[[object], None]
+
+
+def eval_hinge_angles(physics: sim.PhysicsModel, body_q: wp.array, hinge_q: wp.array) -> None:
+    """Writes every hinge angle (rad, [copies * hinges_per_copy]) of ``body_q`` into ``hinge_q``."""
+    n = physics.copies * physics.hinges_per_copy
+    if n == 0:
+        return
+    wp.launch(
+        joint_kernels.eval_hinge_angles,
+        dim=n,
+        inputs=[
+            body_q,
+            physics.hinge_parent,
+            physics.hinge_child,
+            physics.hinge_X_p,
+            physics.hinge_X_c,
+            physics.hinge_axis,
+        ],
+        outputs=[hinge_q],
+        device=hinge_q.device,
+    )
+
+
+class World:
+    """``copies`` identical animats (bodies and hinges) in one water volume.
+
+    Args:
+        bodies: Bodies of one animat (body 0 is the free root).
+        hinges: Hinges of one animat.
+        water: Water parameters.
+        copies: Number of replicated animats.
+        device: Warp device.
+        integrator: XPBD options.
+    """
+
+    def __init__(
+        self,
+        bodies: list[sim.BodyDef],
+        hinges: list[sim.HingeDef],
+        *,
+        water: Water | None = None,
+        copies: int = 1,
+        device=None,
+        integrator: sim.IntegratorConfig | None = None,
+    ):
+        self.water = water if water is not None else Water()
+        self.physics = sim.build(bodies, hinges, copies=copies, device=device, integrator=integrator)
+        self.device = self.physics.device
+        surfaces = [meshlib.surface(b.mesh, name=f"body '{b.name}'") for b in bodies]
+        self.tris = TriangleArrays.build(surfaces, copies=copies, device=self.device)
+        self.state = self.physics.state()
+        self._next = self.physics.state()
+        self.control = self.physics.control()
+        self.force_terms: list[ForceTerm] = []
+        self.hinge_q = wp.zeros(copies * len(hinges), dtype=float, device=self.device)
+
+    @property
+    def copies(self) -> int:
+        """Number of replicated animats."""
+        return self.physics.copies
+
+    def eval_forces(self, state) -> None:
+        """Clears ``state.body_f`` and adds water forces and every force term."""
+        state.body_f.zero_()
+        eval_water(self.water, self.tris, state.body_q, state.body_qd, self.physics.model.body_com, state.body_f)
+        for term in self.force_terms:
+            term(state)
+
+    def step(self, dt: float) -> None:
+        """One physics step of ``dt`` seconds."""
+        self.eval_forces(self.state)
+        self.physics.step(self.state, self._next, self.control, dt)
+        self.state, self._next = self._next, self.state
+
+    def simulate(self, seconds: float, dt: float) -> None:
+        """Steps ``round(seconds / dt)`` times."""
+        for _ in range(round(seconds / dt)):
+            self.step(dt)
+
+    def hinge_angles(self) -> np.ndarray:
+        """Hinge angles of the current state, shape [copies, hinges_per_copy], rad."""
+        eval_hinge_angles(self.physics, self.state.body_q, self.hinge_q)
+        return self.hinge_q.numpy().reshape(self.copies, -1)
+
+    def com_positions(self) -> np.ndarray:
+        """World centre of mass of every body, shape [copies, bodies_per_copy, 3], m."""
+        q = self.state.body_q.numpy().reshape(self.copies, self.physics.bodies_per_copy, 7)
+        com = self.physics.body_com
+        return q[..., :3] + _rotate(q[..., 3:], np.broadcast_to(com, q[..., :3].shape))
+
+
+def _rotate(quat_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotates vectors ``v`` [..., 3] by unit quaternions [..., 4] (x, y, z, w)."""
+    u, w = quat_xyzw[..., :3], quat_xyzw[..., 3:4]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
