@@ -147,6 +147,7 @@ def test_rotating_plate_drag_torque_converges_to_surface_integral(segments, tol,
     # midpoint rule on x^3 converges as 1/n^2: default 8 segments -> err ~ 0.8 %, 32 -> 0.05 %
     assert err < tol, f"relative error {err:.4f} at {segments} segments"
     assert torque[1] < 0  # opposes the spin
+    assert np.abs(force).max() < 1e-5 * exact / L  # a pure couple: the two leading halves cancel
 
 
 def _single_body_world(body_mesh, density, water, device, position=(0.0, 0.0, 0.0)):

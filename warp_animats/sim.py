@@ -110,13 +110,20 @@ class IntegratorConfig:
 
     Attributes:
         iterations: Constraint iterations per step.
-        joint_linear_relaxation: Relaxation of the hinge-point constraint.
-        joint_angular_relaxation: Relaxation of the hinge-axis constraint.
+        joint_relaxation: Relaxation of the joint corrections, in (0, 1]. warp.sim takes a linear and an angular
+            relaxation, but it scales the linear and the angular part of the *same* positional correction by them:
+            unequal values (its defaults are 0.7 and 0.4) apply a torque that no force explains, which held a
+            muscle-loaded hinge 0.12 rad away from its static balance. One value is used for both.
     """
 
     iterations: int = 4
-    joint_linear_relaxation: float = 0.7
-    joint_angular_relaxation: float = 0.4
+    joint_relaxation: float = 0.8
+
+    def __post_init__(self):
+        if not isinstance(self.iterations, int) or self.iterations < 1:
+            raise ValueError(f"IntegratorConfig.iterations must be a positive integer, got {self.iterations!r}")
+        if not 0.0 < self.joint_relaxation <= 1.0:
+            raise ValueError(f"IntegratorConfig.joint_relaxation must be in (0, 1], got {self.joint_relaxation!r}")
 
 
 @dataclass
@@ -178,30 +185,6 @@ class PhysicsModel:
     def step(self, state_in, state_out, control, dt: float) -> None:
         """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the forces in ``state_in.body_f``."""
         self.integrator.simulate(self.model, state_in, state_out, dt, control)
-
-    def set_drive_targets(self, control, targets: wp.array) -> None:
-        """Copies hinge targets (rad, float [copies * hinges_per_copy]) into the control's joint actions."""
-        _launch_scatter(targets, self._axis_index_wp, control.joint_act)
-
-    @property
-    def _axis_index_wp(self) -> wp.array:
-        cached = getattr(self, "_axis_index_cache", None)
-        if cached is None:
-            cached = wp.array(self.hinge_axis_index.astype(np.int32), dtype=wp.int32, device=self.device)
-            self._axis_index_cache = cached
-        return cached
-
-
-@wp.kernel
-def _scatter(values: wp.array(dtype=float), index: wp.array(dtype=wp.int32), out: wp.array(dtype=float)):
-    tid = wp.tid()
-    out[index[tid]] = values[tid]
-
-
-def _launch_scatter(values, index, out):
-    if index.shape[0] == 0:
-        return
-    wp.launch(_scatter, dim=index.shape[0], inputs=[values, index], outputs=[out], device=out.device)
 
 
 def _one_copy_builder(bodies: list[BodyDef], hinges: list[HingeDef]):
@@ -346,8 +329,8 @@ def build(
 
     xpbd = wp.sim.XPBDIntegrator(
         iterations=cfg.iterations,
-        joint_linear_relaxation=cfg.joint_linear_relaxation,
-        joint_angular_relaxation=cfg.joint_angular_relaxation,
+        joint_linear_relaxation=cfg.joint_relaxation,
+        joint_angular_relaxation=cfg.joint_relaxation,
         angular_damping=0.0,
     )
     return PhysicsModel(

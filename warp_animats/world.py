@@ -14,6 +14,15 @@ import warp as wp
 from . import mesh as meshlib
 from . import sim
 from .kernels import joints as joint_kernels
+from .muscles import (
+    DriveArrays,
+    DriveDef,
+    MuscleArrays,
+    MuscleDef,
+    eval_drive_targets,
+    eval_muscles,
+    validate_muscles,
+)
 from .water import TriangleArrays, Water, eval_water
 
 #: A force term: ``term(state)`` adds its wrenches to ``state.body_f``.
@@ -47,8 +56,11 @@ class World:
     Args:
         bodies: Bodies of one animat (body 0 is the free root).
         hinges: Hinges of one animat.
-        water: Water parameters.
+        water: Water parameters (None: no water, e.g. to test muscles in empty space).
         copies: Number of replicated animats.
+        muscles: Muscles of one animat.
+        drives: Directly driven hinges of one animat.
+        command_count: Commands (network outputs) per animat.
         device: Warp device.
         integrator: XPBD options.
     """
@@ -60,10 +72,22 @@ class World:
         *,
         water: Water | None = None,
         copies: int = 1,
+        muscles: list[MuscleDef] = (),
+        drives: list[DriveDef] = (),
+        command_count: int = 0,
         device=None,
         integrator: sim.IntegratorConfig | None = None,
     ):
-        self.water = water if water is not None else Water()
+        self.water = water
+        parent = [-1] * len(bodies)
+        for h in hinges:
+            parent[h.child] = h.parent
+        validate_muscles(list(muscles), body_count=len(bodies), parent=parent, command_count=command_count)
+        for d in drives:
+            if not 0 <= d.hinge < len(hinges) or hinges[d.hinge].drive_ke <= 0.0:
+                raise ValueError(f"drive on hinge {d.hinge}: needs an existing hinge with drive_ke > 0")
+            if not 0 <= d.command < command_count:
+                raise ValueError(f"drive on hinge {d.hinge}: command {d.command} must be in 0..{command_count - 1}")
         self.physics = sim.build(bodies, hinges, copies=copies, device=device, integrator=integrator)
         self.device = self.physics.device
         surfaces = [meshlib.surface(b.mesh, name=f"body '{b.name}'") for b in bodies]
@@ -73,6 +97,19 @@ class World:
         self.control = self.physics.control()
         self.force_terms: list[ForceTerm] = []
         self.hinge_q = wp.zeros(copies * len(hinges), dtype=float, device=self.device)
+        self.command_count = command_count
+        #: Commands ``s`` in [0, 1] of every copy, float32 [copies * command_count]; 0.5 relaxes spring pairs.
+        self.command = wp.full(max(copies * command_count, 1), 0.5, dtype=float, device=self.device)
+        rest_q = self.state.body_q.numpy()[: len(bodies)].astype(np.float64)
+        self.muscles = MuscleArrays.build(
+            list(muscles),
+            rest_body_q=rest_q,
+            copies=copies,
+            bodies_per_copy=len(bodies),
+            commands_per_copy=command_count,
+            device=self.device,
+        )
+        self.drives = DriveArrays.build(list(drives), self.physics, commands_per_copy=command_count, device=self.device)
 
     @property
     def copies(self) -> int:
@@ -82,9 +119,21 @@ class World:
     def eval_forces(self, state) -> None:
         """Clears ``state.body_f`` and adds water forces and every force term."""
         state.body_f.zero_()
-        eval_water(self.water, self.tris, state.body_q, state.body_qd, self.physics.model.body_com, state.body_f)
+        com = self.physics.model.body_com
+        if self.water is not None:
+            eval_water(self.water, self.tris, state.body_q, state.body_qd, com, state.body_f)
+        eval_muscles(self.muscles, state.body_q, state.body_qd, com, self.command, state.body_f)
         for term in self.force_terms:
             term(state)
+
+    def set_commands(self, command) -> None:
+        """Sets every copy's commands (array-like [copies, command_count] or a device array) and drive targets."""
+        if not isinstance(command, wp.array):
+            command = np.asarray(command, dtype=np.float32).reshape(-1)
+            self.command.assign(command)
+        else:
+            wp.copy(self.command, command)
+        eval_drive_targets(self.drives, self.command, self.control.joint_act)
 
     def step(self, dt: float) -> None:
         """One physics step of ``dt`` seconds."""

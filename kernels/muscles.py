@@ -1,0 +1,155 @@
+"""Muscle forces (paper eqs 4-10) and direct joint-drive targets.
+
+Every muscle is a path of attachment points on bodies (origin, optional via points, insertion). Its length is the
+sum of the segment lengths; its tension ``F`` pulls each segment's two ends toward each other. One thread per muscle
+of every copy; wrenches are added to ``body_f`` as (torque about the centre of mass, force), world frame.
+
+Muscle kinds:
+
+* ``MUSCLE_SPRING`` (elastic-spring model, eqs 4-7): ``F = -k x - b dx/dt`` with ``x = L - l`` and natural length
+  ``L = (1 + side * sigma * z) L(0)``; ``side`` is +1 for the active and -1 for the passive muscle of a pair, and the
+  pair's command ``z = 2 s - 1`` in (-1, 1) comes from the network output ``s`` in (0, 1). A spring pushes when
+  compressed (``F < 0``), as the paper's Hookean spring does.
+* ``MUSCLE_VISCOELASTIC`` (eqs 8-10): ``F = u - k u x - b u dx/dt`` with ``u = U z`` and ``z = s`` in [0, 1]. A
+  muscle pulls and never pushes: ``F`` is clamped at 0.
+"""
+
+import warp as wp
+
+MUSCLE_SPRING = wp.constant(0)
+MUSCLE_VISCOELASTIC = wp.constant(1)
+
+
+@wp.func
+def point_state(
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    body_com: wp.array(dtype=wp.vec3),
+    body: int,
+    local: wp.vec3,
+):
+    """World position, world velocity and lever arm from the centre of mass of a point fixed on a body."""
+    X = body_q[body]
+    p = wp.transform_point(X, local)
+    r = p - wp.transform_point(X, body_com[body])
+    qd = body_qd[body]
+    v = wp.spatial_bottom(qd) + wp.cross(wp.spatial_top(qd), r)
+    return p, v, r
+
+
+@wp.func
+def muscle_tension(
+    kind: int,
+    length: float,
+    velocity: float,
+    rest_length: float,
+    stiffness: float,
+    damping: float,
+    sigma: float,
+    side: float,
+    max_force: float,
+    s: float,
+):
+    """Tension (N, positive pulls) of one muscle of current ``length`` and lengthening rate ``velocity``."""
+    tension = float(0.0)
+    if kind == MUSCLE_SPRING:
+        z = 2.0 * s - 1.0
+        natural = (1.0 + side * sigma * z) * rest_length
+        x = natural - length
+        tension = -stiffness * x + damping * velocity  # dx/dt = -dl/dt
+    else:
+        u = max_force * wp.clamp(s, 0.0, 1.0)
+        x = rest_length - length
+        tension = wp.max(u - stiffness * u * x + damping * u * velocity, 0.0)
+    return tension
+
+
+@wp.kernel
+def eval_muscles(
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    body_com: wp.array(dtype=wp.vec3),
+    muscle_kind: wp.array(dtype=wp.int32),
+    muscle_point_start: wp.array(dtype=wp.int32),
+    muscle_point_count: wp.array(dtype=wp.int32),
+    point_body: wp.array(dtype=wp.int32),
+    point_local: wp.array(dtype=wp.vec3),
+    muscle_rest_length: wp.array(dtype=float),
+    muscle_stiffness: wp.array(dtype=float),
+    muscle_damping: wp.array(dtype=float),
+    muscle_sigma: wp.array(dtype=float),
+    muscle_side: wp.array(dtype=float),
+    muscle_max_force: wp.array(dtype=float),
+    muscle_command_index: wp.array(dtype=wp.int32),
+    command: wp.array(dtype=float),
+    # outputs
+    muscle_length: wp.array(dtype=float),
+    muscle_velocity: wp.array(dtype=float),
+    muscle_force: wp.array(dtype=float),
+    body_f: wp.array(dtype=wp.spatial_vector),
+):
+    tid = wp.tid()
+    start = muscle_point_start[tid]
+    count = muscle_point_count[tid]
+
+    # path length and its rate of change
+    length = float(0.0)
+    velocity = float(0.0)
+    p0, v0, r0 = point_state(body_q, body_qd, body_com, point_body[start], point_local[start])
+    for i in range(1, count):
+        p1, v1, r1 = point_state(body_q, body_qd, body_com, point_body[start + i], point_local[start + i])
+        d = p1 - p0
+        seg = wp.length(d)
+        length += seg
+        if seg > 0.0:
+            velocity += wp.dot(d / seg, v1 - v0)
+        p0 = p1
+        v0 = v1
+
+    tension = muscle_tension(
+        muscle_kind[tid],
+        length,
+        velocity,
+        muscle_rest_length[tid],
+        muscle_stiffness[tid],
+        muscle_damping[tid],
+        muscle_sigma[tid],
+        muscle_side[tid],
+        muscle_max_force[tid],
+        command[muscle_command_index[tid]],
+    )
+    muscle_length[tid] = length
+    muscle_velocity[tid] = velocity
+    muscle_force[tid] = tension
+
+    # each segment pulls its two ends toward each other
+    b0 = point_body[start]
+    p0, v0, r0 = point_state(body_q, body_qd, body_com, b0, point_local[start])
+    for i in range(1, count):
+        b1 = point_body[start + i]
+        p1, v1, r1 = point_state(body_q, body_qd, body_com, b1, point_local[start + i])
+        d = p1 - p0
+        seg = wp.length(d)
+        if seg > 0.0:
+            f = tension / seg * d  # on the first end, toward the second
+            wp.atomic_add(body_f, b0, wp.spatial_vector(wp.cross(r0, f), f))
+            wp.atomic_add(body_f, b1, wp.spatial_vector(wp.cross(r1, -f), -f))
+        b0 = b1
+        p0 = p1
+        r0 = r1
+
+
+@wp.kernel
+def eval_drive_targets(
+    command: wp.array(dtype=float),
+    drive_command_index: wp.array(dtype=wp.int32),
+    drive_lower: wp.array(dtype=float),
+    drive_upper: wp.array(dtype=float),
+    drive_axis_index: wp.array(dtype=wp.int32),
+    # outputs
+    joint_act: wp.array(dtype=float),
+):
+    """Target angle of each directly driven hinge: the command ``s`` in [0, 1] spans the hinge's limits."""
+    tid = wp.tid()
+    s = wp.clamp(command[drive_command_index[tid]], 0.0, 1.0)
+    joint_act[drive_axis_index[tid]] = drive_lower[tid] + s * (drive_upper[tid] - drive_lower[tid])

@@ -1,0 +1,332 @@
+"""Muscles and direct joint drives on the host: definitions, validation, device arrays and launchers.
+
+Units. The paper's elastic-spring parameters ``k = 20.0``, ``b = 0.1``, ``sigma = 0.5`` are read as SI: ``k`` in N/m,
+``b`` in N s/m, ``sigma`` dimensionless. For the viscoelastic muscle (eq. 8, ``F = u - k u x - b u dx/dt``) ``u`` is a
+force, so ``k`` is in 1/m and ``b`` in s/m; ``U`` (``max_force``) is in N.
+
+Commands. Each copy has ``command_count`` commands ``s`` in [0, 1] (the network's sigmoid outputs). A spring pair
+maps its command to ``z = 2 s - 1`` in (-1, 1), so that it can bend its joint both ways (``s = 0.5`` is relaxed); a
+viscoelastic muscle uses ``z = s``; a direct drive's target angle is ``lower + s (upper - lower)``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .kernels import muscles as muscle_kernels
+
+MUSCLE_KINDS = {"spring": 0, "viscoelastic": 1}
+
+
+@dataclass(frozen=True)
+class Attachment:
+    """A point fixed on a body.
+
+    Attributes:
+        body: Body index within one animat.
+        point: Position in the body's frame, m.
+    """
+
+    body: int
+    point: tuple
+
+
+@dataclass(frozen=True)
+class MuscleDef:
+    """One muscle: a path of attachment points from origin over optional via points to insertion.
+
+    Attributes:
+        name: Unique name.
+        kind: ``"spring"`` (elastic-spring model, eqs 4-7) or ``"viscoelastic"`` (eqs 8-10).
+        path: Attachments, origin first and insertion last (at least two).
+        command: Index of the command (network output) that drives it.
+        stiffness: ``k``: N/m (spring) or 1/m (viscoelastic), >= 0.
+        damping: ``b``: N s/m (spring) or s/m (viscoelastic), >= 0.
+        rest_length: Natural length at ``z = 0``, m (``L(0)`` of eqs 6-7, ``L_v`` of eq. 9); None: the path length in
+            the rest pose.
+        sigma: Spring only: maximal relative change of the natural length, in [0, 1).
+        side: Spring only: +1 for the active, -1 for the passive muscle of a pair.
+        max_force: Viscoelastic only: ``U``, the maximal contracting force, N, >= 0.
+    """
+
+    name: str
+    kind: str
+    path: tuple
+    command: int
+    stiffness: float
+    damping: float
+    rest_length: float | None = None
+    sigma: float = 0.0
+    side: int = 1
+    max_force: float = 0.0
+
+
+def _tree_path(parent: list[int], a: int, b: int) -> list[int]:
+    """Bodies on the kinematic-tree path from ``a`` to ``b`` (both included)."""
+
+    def to_root(x):
+        out = [x]
+        while parent[out[-1]] >= 0:
+            out.append(parent[out[-1]])
+        return out
+
+    ra, rb = to_root(a), to_root(b)
+    common = next((x for x in ra if x in rb), None)
+    if common is None:  # separate free bodies: no chain between them but the two branches
+        return ra + list(reversed(rb))
+    return ra[: ra.index(common) + 1] + list(reversed(rb[: rb.index(common)]))
+
+
+def validate_muscles(muscles: list[MuscleDef], *, body_count: int, parent: list[int], command_count: int) -> None:
+    """Raises ValueError naming the muscle and the field for any inconsistent definition.
+
+    Args:
+        muscles: Muscles of one animat.
+        body_count: Bodies of one animat.
+        parent: Parent body per body in the kinematic tree (-1 for the root).
+        command_count: Commands per animat.
+    """
+    names = set()
+    for m in muscles:
+        where = f"muscle '{m.name}'"
+        if m.name in names:
+            raise ValueError(f"{where}: name is used twice")
+        names.add(m.name)
+        if m.kind not in MUSCLE_KINDS:
+            raise ValueError(f"{where}: kind must be one of {sorted(MUSCLE_KINDS)}, got {m.kind!r}")
+        if len(m.path) < 2:
+            raise ValueError(f"{where}: path needs an origin and an insertion (>= 2 attachments), got {len(m.path)}")
+        for i, att in enumerate(m.path):
+            if not isinstance(att.body, (int, np.integer)) or not 0 <= att.body < body_count:
+                raise ValueError(f"{where}: path[{i}].body {att.body!r} does not exist (bodies 0..{body_count - 1})")
+            p = np.asarray(att.point, dtype=np.float64)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise ValueError(f"{where}: path[{i}].point must be 3 finite numbers, got {att.point!r}")
+        chain = _tree_path(parent, m.path[0].body, m.path[-1].body)
+        for i, att in enumerate(m.path[1:-1], start=1):
+            if att.body not in chain:
+                raise ValueError(
+                    f"{where}: via point path[{i}] is on body {att.body}, which is not between origin (body "
+                    f"{m.path[0].body}) and insertion (body {m.path[-1].body}) in the chain {chain}"
+                )
+        if not isinstance(m.command, (int, np.integer)) or not 0 <= m.command < command_count:
+            raise ValueError(f"{where}: command {m.command!r} must be an output index in 0..{command_count - 1}")
+        for name in ("stiffness", "damping", "max_force"):
+            value = getattr(m, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"{where}: {name} must be a non-negative finite number, got {value!r}")
+        if m.rest_length is not None and (not math.isfinite(m.rest_length) or m.rest_length <= 0.0):
+            raise ValueError(f"{where}: rest_length must be positive (m) or omitted, got {m.rest_length!r}")
+        if m.kind == "spring":
+            if not (isinstance(m.sigma, (int, float)) and 0.0 <= m.sigma < 1.0):
+                raise ValueError(f"{where}: sigma must be in [0, 1), got {m.sigma!r}")
+            if m.side not in (1, -1):
+                raise ValueError(f"{where}: side must be +1 (active) or -1 (passive), got {m.side!r}")
+
+
+def path_lengths(muscles: list[MuscleDef], body_q: np.ndarray) -> np.ndarray:
+    """Path length of each muscle (m) for body transforms ``body_q`` [B, 7] (p, quat xyzw) of one animat."""
+    out = []
+    for m in muscles:
+        pts = [_transform_point(body_q[a.body], np.asarray(a.point, dtype=np.float64)) for a in m.path]
+        out.append(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(pts)))
+    return np.array(out)
+
+
+def _transform_point(x: np.ndarray, p: np.ndarray) -> np.ndarray:
+    u, w = x[3:6], x[6]
+    t = 2.0 * np.cross(u, p)
+    return x[:3] + p + w * t + np.cross(u, t)
+
+
+@dataclass
+class MuscleArrays:
+    """Every muscle of every copy on the device (muscle ``c * muscles_per_copy + m``).
+
+    Attributes:
+        muscle_kind: 0 spring, 1 viscoelastic, int32 [M].
+        muscle_point_start: First path point, int32 [M].
+        muscle_point_count: Path points, int32 [M].
+        point_body: Body per path point (global index), int32 [P].
+        point_local: Path point in its body's frame, vec3 [P], m.
+        muscle_rest_length: ``L(0)``, float32 [M], m.
+        muscle_stiffness: ``k``, float32 [M].
+        muscle_damping: ``b``, float32 [M].
+        muscle_sigma: ``sigma`` (springs), float32 [M].
+        muscle_side: +1 active / -1 passive (springs), float32 [M].
+        muscle_max_force: ``U`` (viscoelastic), float32 [M], N.
+        muscle_command_index: Global command index, int32 [M].
+        muscle_length: Path length at the last evaluation, float32 [M], m.
+        muscle_velocity: Its rate of change, float32 [M], m/s.
+        muscle_force: Tension, float32 [M], N (positive pulls).
+    """
+
+    muscle_kind: wp.array
+    muscle_point_start: wp.array
+    muscle_point_count: wp.array
+    point_body: wp.array
+    point_local: wp.array
+    muscle_rest_length: wp.array
+    muscle_stiffness: wp.array
+    muscle_damping: wp.array
+    muscle_sigma: wp.array
+    muscle_side: wp.array
+    muscle_max_force: wp.array
+    muscle_command_index: wp.array
+    muscle_length: wp.array
+    muscle_velocity: wp.array
+    muscle_force: wp.array
+    muscle_count: int
+    muscles_per_copy: int
+
+    @classmethod
+    def build(
+        cls,
+        muscles: list[MuscleDef],
+        *,
+        rest_body_q: np.ndarray,
+        copies: int,
+        bodies_per_copy: int,
+        commands_per_copy: int,
+        device=None,
+    ) -> MuscleArrays:
+        """Tiles one animat's muscles over ``copies``; ``rest_body_q`` [B, 7] sets lengths left as None."""
+        rest = path_lengths(muscles, rest_body_q)
+        per = len(muscles)
+        counts = np.array([len(m.path) for m in muscles], dtype=np.int32)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int32) if per else np.zeros(0, np.int32)
+        pts_per = int(counts.sum())
+        body = np.array([a.body for m in muscles for a in m.path], dtype=np.int32)
+        local = np.array([a.point for m in muscles for a in m.path], dtype=np.float32).reshape(-1, 3)
+        c = np.arange(copies, dtype=np.int32)[:, None]
+
+        def f32(values):
+            return wp.array(np.tile(np.asarray(values, dtype=np.float32), copies), dtype=float, device=device)
+
+        def i32(values, step):
+            v = np.asarray(values, dtype=np.int32).reshape(1, -1)
+            return wp.array((v + step * c).ravel(), dtype=wp.int32, device=device)
+
+        n = per * copies
+        return cls(
+            muscle_kind=i32([MUSCLE_KINDS[m.kind] for m in muscles], 0),
+            muscle_point_start=i32(starts, pts_per),
+            muscle_point_count=i32(counts, 0),
+            point_body=i32(body, bodies_per_copy),
+            point_local=wp.array(np.tile(local, (copies, 1)), dtype=wp.vec3, device=device),
+            muscle_rest_length=f32([m.rest_length if m.rest_length is not None else r for m, r in zip(muscles, rest)]),
+            muscle_stiffness=f32([m.stiffness for m in muscles]),
+            muscle_damping=f32([m.damping for m in muscles]),
+            muscle_sigma=f32([m.sigma for m in muscles]),
+            muscle_side=f32([float(m.side) for m in muscles]),
+            muscle_max_force=f32([m.max_force for m in muscles]),
+            muscle_command_index=i32([m.command for m in muscles], commands_per_copy),
+            muscle_length=wp.zeros(n, dtype=float, device=device),
+            muscle_velocity=wp.zeros(n, dtype=float, device=device),
+            muscle_force=wp.zeros(n, dtype=float, device=device),
+            muscle_count=n,
+            muscles_per_copy=per,
+        )
+
+
+def eval_muscles(
+    muscles: MuscleArrays,
+    body_q: wp.array,
+    body_qd: wp.array,
+    body_com: wp.array,
+    command: wp.array,
+    body_f: wp.array,
+) -> None:
+    """Adds every muscle's pull to ``body_f`` and records lengths, velocities and tensions."""
+    if muscles.muscle_count == 0:
+        return
+    wp.launch(
+        muscle_kernels.eval_muscles,
+        dim=muscles.muscle_count,
+        inputs=[
+            body_q,
+            body_qd,
+            body_com,
+            muscles.muscle_kind,
+            muscles.muscle_point_start,
+            muscles.muscle_point_count,
+            muscles.point_body,
+            muscles.point_local,
+            muscles.muscle_rest_length,
+            muscles.muscle_stiffness,
+            muscles.muscle_damping,
+            muscles.muscle_sigma,
+            muscles.muscle_side,
+            muscles.muscle_max_force,
+            muscles.muscle_command_index,
+            command,
+        ],
+        outputs=[muscles.muscle_length, muscles.muscle_velocity, muscles.muscle_force, body_f],
+        device=body_f.device,
+    )
+
+
+@dataclass(frozen=True)
+class DriveDef:
+    """A hinge driven directly to a target angle (the paper's baseline fish).
+
+    Attributes:
+        hinge: Hinge index within one animat.
+        command: Index of the command (network output) that sets the target.
+    """
+
+    hinge: int
+    command: int
+
+
+@dataclass
+class DriveArrays:
+    """Directly driven hinges of every copy.
+
+    Attributes:
+        drive_command_index: Global command index, int32 [D].
+        drive_lower: Lower limit of the hinge, float32 [D], rad.
+        drive_upper: Upper limit of the hinge, float32 [D], rad.
+        drive_axis_index: Index into ``control.joint_act``, int32 [D].
+        drive_count: ``D``.
+    """
+
+    drive_command_index: wp.array
+    drive_lower: wp.array
+    drive_upper: wp.array
+    drive_axis_index: wp.array
+    drive_count: int
+
+    @classmethod
+    def build(cls, drives: list[DriveDef], physics, *, commands_per_copy: int, device=None) -> DriveArrays:
+        """Tiles one animat's drives over the copies of ``physics`` (a ``sim.PhysicsModel``)."""
+        copies, nh = physics.copies, physics.hinges_per_copy
+        h = np.array([d.hinge for d in drives], dtype=np.int64)
+        glob = (h[None, :] + nh * np.arange(copies)[:, None]).ravel()
+        cmd = (np.array([d.command for d in drives], dtype=np.int64)[None, :]
+               + commands_per_copy * np.arange(copies)[:, None]).ravel()  # fmt: skip
+        return cls(
+            drive_command_index=wp.array(cmd.astype(np.int32), dtype=wp.int32, device=device),
+            drive_lower=wp.array(physics.hinge_limit_lower[glob].astype(np.float32), dtype=float, device=device),
+            drive_upper=wp.array(physics.hinge_limit_upper[glob].astype(np.float32), dtype=float, device=device),
+            drive_axis_index=wp.array(physics.hinge_axis_index[glob].astype(np.int32), dtype=wp.int32, device=device),
+            drive_count=int(glob.shape[0]),
+        )
+
+
+def eval_drive_targets(drives: DriveArrays, command: wp.array, joint_act: wp.array) -> None:
+    """Writes each driven hinge's target angle (rad) into ``joint_act`` (the control of the joint drives)."""
+    if drives.drive_count == 0:
+        return
+    wp.launch(
+        muscle_kernels.eval_drive_targets,
+        dim=drives.drive_count,
+        inputs=[command, drives.drive_command_index, drives.drive_lower, drives.drive_upper, drives.drive_axis_index],
+        outputs=[joint_act],
+        device=joint_act.device,
+    )
