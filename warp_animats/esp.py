@@ -16,20 +16,29 @@ is formed by taking one chromosome from every subpopulation. This module follows
   networks it was in.
 * **Recombination**, inside each subpopulation: sort by fitness; the top quarter breeds; neuron ``j`` mates with a
   random better-ranked neuron (the best one with a random neuron of the top quarter); one-point crossover gives two
-  children per mating, which replace the bottom half. Each neuron of the bottom half then has one randomly chosen
-  weight perturbed by truncated Cauchy noise with probability ``mutation_rate``.
-* **Delta coding.** When the best fitness has not improved for ``stagnation`` generations, every subpopulation
-  ``i`` is refilled with neuron ``i`` of the best network plus Cauchy noise on every weight (burst mutation). The
-  burst takes the place of that generation's recombination: the fitness values of the replaced neurons are stale,
-  so the burst population is first evaluated, untouched, in the next generation.
-* **Network size** (``adapt_size=True``): at the second consecutive stagnation without improvement, a *lesion
-  round* evaluates the best network with each hidden unit in turn silenced. It is an extra ask/tell round, so a
-  batched evaluator needs no callback: after the triggering :meth:`ESP.tell`, :meth:`ESP.ask` returns the ``H``
-  lesioned genomes (same layout, see :func:`lesion_genome`) instead of a generation, and the next :meth:`ESP.tell`
-  takes their ``H`` fitness values. A unit whose lesioned network still *keeps* ``lesion_threshold`` (0.8) of the
-  best fitness (see :func:`keeps_fitness`) is removed; otherwise a subpopulation of random neurons is added. When
-  ``H`` changes, every chromosome's recurrent block loses or gains the corresponding weight. A burst follows either
-  way. With one hidden unit left nothing can be removed, so a unit is added without a lesion round.
+  children per mating, which replace the bottom half (the cut point is uniform in ``1 .. L-1``, so each child has
+  genes of both parents; a chromosome of length 1, e.g. ``phi`` of a one-output network, is copied and changes only
+  by mutation). Each neuron of the bottom half then has one randomly chosen weight perturbed, with probability
+  ``mutation_rate``, by Cauchy noise ``mutation_scale * tan(pi * u)`` redrawn while its magnitude exceeds
+  ``cauchy_cut``. Ties in fitness keep their index order (stable sort), so runs are deterministic.
+* **Delta coding.** When the best fitness has not improved (strictly) for ``stagnation`` generations, every
+  subpopulation ``i`` is refilled with neuron ``i`` of the best network plus Cauchy noise of scale ``burst_scale``
+  on every weight (burst mutation), and the count of stagnant generations restarts. The burst takes the place of
+  that generation's recombination: the fitness values of the replaced neurons are stale, so the burst population is
+  first evaluated, untouched, in the next generation. Before any finite fitness there is no network to centre on
+  and no burst.
+* **Network size** (``adapt_size=True``): at the second stagnation in a row without improvement (that is, a burst
+  did not help), a *lesion round* evaluates the best network with each hidden unit in turn silenced; the count then
+  restarts, so sizes are adapted at every second stagnation. The lesion round is an extra ask/tell round, so a
+  batched evaluator needs no callback: after the :meth:`ESP.tell` that reports ``lesion_pending``, :meth:`ESP.ask`
+  returns the ``H`` lesioned genomes (same layout, see :func:`lesion_genome`) instead of a generation, and the next
+  :meth:`ESP.tell` takes their ``H`` fitness values (they count as evaluations and may become the best network).
+  If some lesioned network still *keeps* ``lesion_threshold`` (0.8) of the best fitness (see
+  :func:`keeps_fitness`), the unit whose lesioned network scored best (ties: the lowest index) is removed, with its
+  subpopulation; otherwise a subpopulation of random neurons is added. When ``H`` changes, every chromosome's
+  recurrent block loses or gains the corresponding weight (see :func:`remove_hidden_unit`,
+  :func:`add_hidden_unit`). A burst follows either way (a just-added subpopulation stays random). With one hidden
+  unit nothing can be removed, so a unit is added without a lesion round.
 * **Termination.** :meth:`ESP.should_stop` is true after ``max_generations`` generations or once a network has
   reached ``target_fitness``. The reference code ends a generation as soon as a network reaches the target; a
   batched evaluator evaluates whole generations, so the state records ``evaluations_to_target``, the evaluation
@@ -45,7 +54,7 @@ Typical use::
     esp = ESP(ESPConfig.preset("plate_fish"))
     state = esp.init(0)
     while not esp.should_stop(state):
-        genomes, state = esp.ask(state)  # float64 [n_networks, genome_size]
+        genomes, state = esp.ask(state)  # float64 [n_networks, genome_size] for state.shape
         state, info = esp.tell(state, evaluate(genomes))  # fitness [n_networks]
     genome, fitness = esp.best(state)
 
@@ -250,7 +259,7 @@ class ESPState:
         phi_subpop: The output-threshold subpopulation, float64 [P, O], or ``None`` when ``phi`` is not evolved.
         fitness_sum: Per-neuron sum of the (sanitised, maximisation-oriented) fitness of the networks it was in
             during the last told generation, float64 [S, P] with ``S = H (+1 for phi)``; row ``H`` is the phi
-            subpopulation. Indexed as the subpopulations were *before* that generation's recombination.
+            subpopulation. Indexed as the subpopulations were *before* that generation's recombination or burst.
         fitness_count: Matching number of networks per neuron, int64 [S, P].
         best_genome: The best network ever found (its layout has ``best_n_hidden`` hidden units), or ``None``.
         best_fitness: Its fitness (as told), NaN before any finite fitness.
@@ -363,16 +372,9 @@ class ESPState:
         if data.pop("format", None) != _STATE_FORMAT:
             raise ValueError(f"meta is not an ESP state of format {_STATE_FORMAT!r}")
         for name in cls._ARRAYS:
-            data[name] = np.array(arrays[name]) if name in arrays else None
+            dtype = np.int64 if name in ("fitness_count", "pending_composition") else np.float64
+            data[name] = np.array(arrays[name], dtype=dtype) if name in arrays else None
         data["best_fitness"] = float(arrays["best_fitness"])
-        for name in ("subpops", "fitness_sum", "best_genome", "centre_genome"):
-            if data[name] is not None:
-                data[name] = data[name].astype(np.float64, copy=False)
-        if data["phi_subpop"] is not None:
-            data["phi_subpop"] = data["phi_subpop"].astype(np.float64, copy=False)
-        for name in ("fitness_count", "pending_composition"):
-            if data[name] is not None:
-                data[name] = data[name].astype(np.int64, copy=False)
         return cls(**data)
 
     def save(self, path: str | os.PathLike) -> None:
@@ -559,7 +561,7 @@ def _recombine(pops: np.ndarray, fitness: np.ndarray, rng: np.random.Generator, 
     n_breed = p_n // 4
     ranks = np.arange(n_breed)
     # Neuron j mates with a random better neuron (rand % j); the best with one of the top quarter (rand % n_breed).
-    mate = (rng.random((k_n, n_breed)) * np.where(ranks == 0, n_breed, ranks)).astype(np.int64)
+    mate = rng.integers(0, np.broadcast_to(np.where(ranks == 0, n_breed, ranks), (k_n, n_breed)))
     parent1 = pops[:, :n_breed]
     parent2 = np.take_along_axis(pops, mate[:, :, None], axis=1)
     if l_n > 1:
@@ -918,7 +920,7 @@ class ESP:
 
     def run(
         self,
-        evaluate: Callable[[np.ndarray], np.ndarray],
+        evaluate: Callable[[np.ndarray, NetworkShape], np.ndarray],
         rng: np.random.Generator | int | ESPState,
         *,
         max_evaluations: int | None = None,
@@ -927,7 +929,8 @@ class ESP:
         """Runs ask/evaluate/tell until :meth:`should_stop` or ``max_evaluations`` is reached.
 
         Args:
-            evaluate: Maps genomes [N, G] (layout of ``state.shape``) to fitness [N].
+            evaluate: Maps ``(genomes, shape)`` to fitness [N]: genomes [N, G] in the layout of ``shape``, the
+                current network shape (which changes with ``adapt_size``).
             rng: Seed or generator for a new run, or a state to continue.
             max_evaluations: Stop once this many fitness values have been told (checked between tells).
             callback: Called with ``(state, info)`` after every tell.
@@ -942,7 +945,7 @@ class ESP:
         infos: list[ESPInfo] = []
         while not self.should_stop(state) and (max_evaluations is None or state.evaluations < max_evaluations):
             genomes, state = self.ask(state)
-            state, info = self.tell(state, evaluate(genomes))
+            state, info = self.tell(state, evaluate(genomes, state.shape))
             infos.append(info)
             if callback is not None:
                 callback(state, info)
