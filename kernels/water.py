@@ -137,68 +137,134 @@ def submerged_pressure(
 
 
 @wp.kernel
-def eval_water(
+def eval_water_bodies(
     body_q: wp.array(dtype=wp.transform),
     body_qd: wp.array(dtype=wp.spatial_vector),
     body_com: wp.array(dtype=wp.vec3),
+    body_radius: wp.array(dtype=float),
+    up: wp.vec3,
+    current: wp.vec3,
+    surface_height: float,
+    has_surface: int,
+    buoyancy_mode: int,
+    # outputs
+    body_omega_b: wp.array(dtype=wp.vec3),
+    body_vel_b: wp.array(dtype=wp.vec3),
+    body_up_b: wp.array(dtype=wp.vec3),
+    body_depth: wp.array(dtype=wp.vec2),
+    body_wrench: wp.array(dtype=wp.spatial_vector),
+):
+    """Per body, once per step: the body-frame quantities every triangle of the body needs.
+
+    Body frame: angular velocity, velocity of the centre of mass relative to the water, up direction.
+    ``body_depth[b]``: (depth of the centre of mass, 1 if the triangles must integrate pressure).
+    A body whose bounding sphere is under water (or with no surface) gets its buoyancy in closed form later: over a
+    closed mesh the exact per-triangle integral is ``rho V g`` up through the centroid of volume.
+    """
+    b = wp.tid()
+    X = body_q[b]
+    rot = wp.transform_get_rotation(X)
+    qd = body_qd[b]
+    body_omega_b[b] = wp.quat_rotate_inv(rot, wp.spatial_top(qd))
+    body_vel_b[b] = wp.quat_rotate_inv(rot, wp.spatial_bottom(qd) - current)
+    body_up_b[b] = wp.quat_rotate_inv(rot, up)
+    e_com = float(0.0)
+    per_triangle = float(0.0)
+    if has_surface != 0:
+        e_com = surface_height - wp.dot(up, wp.transform_point(X, body_com[b]))
+        if e_com < body_radius[b]:
+            per_triangle = 1.0
+    if buoyancy_mode == 2:
+        per_triangle = 1.0
+    body_depth[b] = wp.vec2(e_com, per_triangle)
+    body_wrench[b] = wp.spatial_vector()
+
+
+@wp.kernel
+def eval_water_triangles(
+    body_com: wp.array(dtype=wp.vec3),
+    body_omega_b: wp.array(dtype=wp.vec3),
+    body_vel_b: wp.array(dtype=wp.vec3),
+    body_up_b: wp.array(dtype=wp.vec3),
+    body_depth: wp.array(dtype=wp.vec2),
     tri_body: wp.array(dtype=wp.int32),
     tri_vertex: wp.array(dtype=wp.vec3, ndim=2),
     tri_centroid: wp.array(dtype=wp.vec3),
     tri_normal: wp.array(dtype=wp.vec3),
     tri_area: wp.array(dtype=float),
-    up: wp.vec3,
     rho: float,
     gravity: float,
     c_w: float,
     c_lin: float,
     c_skin: float,
-    current: wp.vec3,
-    surface_height: float,
     has_surface: int,
-    buoyancy: int,
+    buoyancy_mode: int,
     # outputs
-    body_f: wp.array(dtype=wp.spatial_vector),
+    body_wrench: wp.array(dtype=wp.spatial_vector),
 ):
+    """Per triangle: drag at its centroid and (where needed) the exact pressure, summed per body in its frame."""
     tid = wp.tid()
     b = tri_body[tid]
-    X = body_q[b]
-    rot = wp.transform_get_rotation(X)
     com = body_com[b]
-    up_b = wp.quat_rotate_inv(rot, up)
-
-    # corners relative to the centre of mass, body frame
-    v0 = tri_vertex[tid, 0] - com
-    v1 = tri_vertex[tid, 1] - com
-    v2 = tri_vertex[tid, 2] - com
-
-    # depth below the surface; without a surface, depth relative to the centre of mass (the constant part of the
-    # pressure integrates to zero over a closed mesh, and keeping it small keeps float32 exact)
-    e_com = float(0.0)
-    if has_surface != 0:
-        x_com = wp.transform_point(X, com)
-        e_com = surface_height - wp.dot(up, x_com)
-    e0 = e_com - wp.dot(up_b, v0)
-    e1 = e_com - wp.dot(up_b, v1)
-    e2 = e_com - wp.dot(up_b, v2)
+    depth = body_depth[b]
 
     w = wp.spatial_vector()
     wet = float(1.0)
-    if has_surface != 0:
-        w, wet = submerged_pressure(v0, v1, v2, e0, e1, e2, rho * gravity)
-    else:
-        w = pressure_on_triangle(v0, v1, v2, e0, e1, e2, rho * gravity)
-    if buoyancy == 0:
-        w = wp.spatial_vector()
+    if buoyancy_mode != 0 and depth[1] > 0.0:
+        up_b = body_up_b[b]
+        v0 = tri_vertex[tid, 0] - com
+        v1 = tri_vertex[tid, 1] - com
+        v2 = tri_vertex[tid, 2] - com
+        # depth below the surface; without one, relative to the centre of mass (the constant part of the pressure
+        # integrates to zero over a closed mesh, and keeping it small keeps float32 exact)
+        e0 = depth[0] - wp.dot(up_b, v0)
+        e1 = depth[0] - wp.dot(up_b, v1)
+        e2 = depth[0] - wp.dot(up_b, v2)
+        if has_surface != 0:
+            w, wet = submerged_pressure(v0, v1, v2, e0, e1, e2, rho * gravity)
+        else:
+            w = pressure_on_triangle(v0, v1, v2, e0, e1, e2, rho * gravity)
+    elif has_surface != 0 and depth[1] > 0.0:
+        # near the surface without pressure: still only the wet part feels drag
+        up_b = body_up_b[b]
+        e0 = depth[0] - wp.dot(up_b, tri_vertex[tid, 0] - com)
+        e1 = depth[0] - wp.dot(up_b, tri_vertex[tid, 1] - com)
+        e2 = depth[0] - wp.dot(up_b, tri_vertex[tid, 2] - com)
+        unused, wet = submerged_pressure(tri_vertex[tid, 0], tri_vertex[tid, 1], tri_vertex[tid, 2], e0, e1, e2, 0.0)
 
     if wet > 0.0:
-        qd = body_qd[b]
-        omega_b = wp.quat_rotate_inv(rot, wp.spatial_top(qd))
-        vel_b = wp.quat_rotate_inv(rot, wp.spatial_bottom(qd) - current)
         r = tri_centroid[tid] - com
-        rel = vel_b + wp.cross(omega_b, r)
+        rel = body_vel_b[b] + wp.cross(body_omega_b[b], r)
         f = drag_force(rel, tri_normal[tid], tri_area[tid] * wet, rho, c_w, c_lin, c_skin)
         w = w + wp.spatial_vector(wp.cross(r, f), f)
 
+    wp.atomic_add(body_wrench, b, w)
+
+
+@wp.kernel
+def apply_water_wrench(
+    body_q: wp.array(dtype=wp.transform),
+    body_com: wp.array(dtype=wp.vec3),
+    body_volume: wp.array(dtype=float),
+    body_volume_centroid: wp.array(dtype=wp.vec3),
+    body_depth: wp.array(dtype=wp.vec2),
+    body_wrench: wp.array(dtype=wp.spatial_vector),
+    up: wp.vec3,
+    rho: float,
+    gravity: float,
+    buoyancy_mode: int,
+    # outputs
+    body_f: wp.array(dtype=wp.spatial_vector),
+):
+    """Per body: rotates the summed wrench to world, adds closed-form buoyancy where it applies, into ``body_f``."""
+    b = wp.tid()
+    rot = wp.transform_get_rotation(body_q[b])
+    w = body_wrench[b]
     torque = wp.quat_rotate(rot, wp.spatial_top(w))
     force = wp.quat_rotate(rot, wp.spatial_bottom(w))
+    if buoyancy_mode != 0 and body_depth[b][1] == 0.0:
+        fb = rho * gravity * body_volume[b] * up
+        lever = wp.quat_rotate(rot, body_volume_centroid[b] - body_com[b])
+        force = force + fb
+        torque = torque + wp.cross(lever, fb)
     wp.atomic_add(body_f, b, wp.spatial_vector(torque, force))

@@ -16,17 +16,17 @@ from warp_animats.world import World
 RHO, G = 1000.0, 9.81
 
 
-def kernel_wrench(body_mesh, body_q, body_qd, water, device, com=None):
-    """Wrench (torque about the centre of mass, force) of one body from the Warp kernel."""
+def kernel_wrench(body_mesh, body_q, body_qd, water, device, com=None, pressure="auto"):
+    """Wrench (torque about the centre of mass, force) of one body from the Warp kernels."""
     surf = mesh.surface(body_mesh)
-    tris = TriangleArrays.build([surf], copies=1, device=device)
     if com is None:
         com = mesh.mass_properties(body_mesh, 1000.0).com
+    tris = TriangleArrays.build([surf], copies=1, device=device, body_com=com[None, :])
     q = wp.array([body_q], dtype=wp.transform, device=device)
     qd = wp.array([body_qd], dtype=wp.spatial_vector, device=device)
     c = wp.array([com], dtype=wp.vec3, device=device)
     f = wp.zeros(1, dtype=wp.spatial_vector, device=device)
-    eval_water(water, tris, q, qd, c, f)
+    eval_water(water, tris, q, qd, c, f, pressure=pressure)
     out = f.numpy()[0]
     return out[:3].astype(np.float64), out[3:].astype(np.float64)
 
@@ -43,15 +43,16 @@ SHAPES = {
 }
 
 
+@pytest.mark.parametrize("pressure", ["auto", "triangles"])
 @pytest.mark.parametrize("shape", sorted(SHAPES))
-def test_buoyancy_is_rho_v_g_through_centroid_of_volume(shape, device, rng):
+def test_buoyancy_is_rho_v_g_through_centroid_of_volume(shape, pressure, device, rng):
     body = SHAPES[shape]()
     props = mesh.mass_properties(body, 1000.0)
     water = Water(drag_coefficient=1.0, surface_height=5.0)  # deep under a surface: clipping code path, all wet
     for _ in range(3):
         q = random_quat(rng)
         pos = rng.uniform(-1.0, 1.0, 3)
-        torque, force = kernel_wrench(body, np.r_[pos, q], np.zeros(6), water, device)
+        torque, force = kernel_wrench(body, np.r_[pos, q], np.zeros(6), water, device, pressure=pressure)
         expected = RHO * props.volume * G
         # float32 sums of ~300-1300 triangle terms: 0.1 % is the issue's bound, float32 error is ~1e-5
         assert force[2] == pytest.approx(expected, rel=1e-3)
@@ -87,7 +88,8 @@ def test_tilted_partially_submerged_icosphere_displaced_volume(device, rng):
     assert force[2] == pytest.approx(RHO * G * cap * vol_poly / (4 / 3 * math.pi * r**3), rel=5e-3)
 
 
-def test_kernel_matches_numpy_reference(device, rng):
+@pytest.mark.parametrize("pressure", ["auto", "triangles"])
+def test_kernel_matches_numpy_reference(pressure, device, rng):
     body = mesh.ellipsoid((0.05, 0.03, 0.02), subdivisions=2)
     surf = mesh.surface(body)
     com = np.array([0.004, -0.002, 0.001])  # off the centroid: exercises the lever arms
@@ -99,7 +101,7 @@ def test_kernel_matches_numpy_reference(device, rng):
             kw = dict(rho=RHO, g=G, c_w=1.1, c_lin=0.3, c_skin=0.02, current=(0.1, -0.05, 0.02), surface=surface)
             water = Water(drag_coefficient=1.1, linear_drag=0.3, skin_friction=0.02, current=(0.1, -0.05, 0.02),
                           surface_height=surface)  # fmt: skip
-            t_k, f_k = kernel_wrench(body, np.r_[pos, q], qd, water, device, com=com)
+            t_k, f_k = kernel_wrench(body, np.r_[pos, q], qd, water, device, com=com, pressure=pressure)
             t_r, f_r = water_wrench(np.r_[pos, q], qd, com, surf.vertices, surf.centroid, surf.normal, surf.area, **kw)
             # rtol 1e-5 on the total, with an absolute floor at float32 resolution of the largest term
             scale_f = np.abs(f_r).max()

@@ -40,12 +40,16 @@ class TriangleSurface:
         centroid: Triangle centroids, shape [T, 3], m.
         normal: Outward unit normals, shape [T, 3].
         area: Triangle areas, shape [T], m^2.
+        volume: Enclosed volume, m^3.
+        volume_centroid: Centroid of the enclosed volume, shape [3], m.
     """
 
     vertices: np.ndarray
     centroid: np.ndarray
     normal: np.ndarray
     area: np.ndarray
+    volume: float
+    volume_centroid: np.ndarray
 
     @property
     def count(self) -> int:
@@ -153,11 +157,14 @@ def surface(mesh: trimesh.Trimesh, *, name: str = "mesh") -> TriangleSurface:
     norm = np.linalg.norm(cross, axis=1)
     keep = norm > 1e-14  # degenerate slivers carry no area and no direction
     tri, cross, norm = tri[keep], cross[keep], norm[keep]
+    props = trimesh.triangles.mass_properties(mesh.triangles, density=1.0, skip_inertia=True)
     return TriangleSurface(
         vertices=tri,
         centroid=tri.mean(axis=1),
         normal=cross / norm[:, None],
         area=0.5 * norm,
+        volume=float(props.volume),
+        volume_centroid=np.asarray(props.center_mass, dtype=np.float64),
     )
 
 

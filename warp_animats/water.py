@@ -61,7 +61,7 @@ class Water:
 
 @dataclass
 class TriangleArrays:
-    """Per-triangle data of every body of every copy, on the device.
+    """Per-triangle data of every body of every copy, and per-body scratch of the water kernels, on the device.
 
     Attributes:
         tri_body: Body index per triangle, int32 [T].
@@ -69,6 +69,14 @@ class TriangleArrays:
         tri_centroid: Centroids in body coordinates, vec3 [T], m.
         tri_normal: Outward unit normals in body coordinates, vec3 [T].
         tri_area: Areas, float32 [T], m^2.
+        body_radius: Largest distance of a vertex from the centre of mass, float32 [B], m.
+        body_volume: Enclosed volume, float32 [B], m^3.
+        body_volume_centroid: Centroid of volume in body coordinates, vec3 [B], m.
+        body_omega_b: Scratch: angular velocity per body, body frame, vec3 [B], rad/s.
+        body_vel_b: Scratch: velocity of the centre of mass relative to the water, body frame, vec3 [B], m/s.
+        body_up_b: Scratch: world up in the body frame, vec3 [B].
+        body_depth: Scratch: depth of the centre of mass, per-triangle-pressure flag, vec2 [B].
+        body_wrench: Scratch: summed water wrench about the centre of mass, body frame, spatial_vector [B].
         tri_count: Triangles of all copies ``T``.
         tris_per_copy: Triangles of one copy.
     """
@@ -78,30 +86,68 @@ class TriangleArrays:
     tri_centroid: wp.array
     tri_normal: wp.array
     tri_area: wp.array
+    body_radius: wp.array
+    body_volume: wp.array
+    body_volume_centroid: wp.array
+    body_omega_b: wp.array
+    body_vel_b: wp.array
+    body_up_b: wp.array
+    body_depth: wp.array
+    body_wrench: wp.array
     tri_count: int
     tris_per_copy: int
 
+    @property
+    def body_count(self) -> int:
+        """Bodies of all copies."""
+        return self.body_radius.shape[0]
+
     @classmethod
-    def build(cls, surfaces: list[TriangleSurface], *, copies: int, device=None) -> TriangleArrays:
-        """Stacks the surfaces of one copy's bodies and tiles them over ``copies`` (body ``c * B + b``)."""
+    def build(
+        cls, surfaces: list[TriangleSurface], *, copies: int, device=None, body_com: np.ndarray | None = None
+    ) -> TriangleArrays:
+        """Stacks the surfaces of one copy's bodies and tiles them over ``copies`` (body ``c * B + b``).
+
+        Args:
+            surfaces: One closed surface per body of one copy.
+            copies: Number of copies.
+            device: Warp device.
+            body_com: Centre of mass per body of one copy [B, 3] (default: the centroid of volume).
+        """
         nb = len(surfaces)
         body = np.concatenate([np.full(s.count, b, dtype=np.int32) for b, s in enumerate(surfaces)])
         per_copy = body.shape[0]
         body_all = (body[None, :] + nb * np.arange(copies, dtype=np.int32)[:, None]).ravel()
+        volume = np.array([s.volume for s in surfaces])
+        centroid = np.stack([s.volume_centroid for s in surfaces])
+        com = centroid if body_com is None else np.asarray(body_com, dtype=np.float64)
+        radius = np.array([np.linalg.norm(s.vertices.reshape(-1, 3) - c, axis=1).max() for s, c in zip(surfaces, com)])
 
         def tile(a):
-            a = np.concatenate(a, axis=0).astype(np.float32)
+            a = np.concatenate(a, axis=0).astype(np.float32) if isinstance(a, list) else a.astype(np.float32)
             return np.tile(a, (copies,) + (1,) * (a.ndim - 1))
 
+        n_body = nb * copies
         return cls(
             tri_body=wp.array(body_all, dtype=wp.int32, device=device),
             tri_vertex=wp.array(tile([s.vertices for s in surfaces]), dtype=wp.vec3, device=device),
             tri_centroid=wp.array(tile([s.centroid for s in surfaces]), dtype=wp.vec3, device=device),
             tri_normal=wp.array(tile([s.normal for s in surfaces]), dtype=wp.vec3, device=device),
             tri_area=wp.array(tile([s.area for s in surfaces]), dtype=wp.float32, device=device),
+            body_radius=wp.array(tile(radius * (1.0 + 1e-5)), dtype=wp.float32, device=device),
+            body_volume=wp.array(tile(volume), dtype=wp.float32, device=device),
+            body_volume_centroid=wp.array(tile(centroid), dtype=wp.vec3, device=device),
+            body_omega_b=wp.zeros(n_body, dtype=wp.vec3, device=device),
+            body_vel_b=wp.zeros(n_body, dtype=wp.vec3, device=device),
+            body_up_b=wp.zeros(n_body, dtype=wp.vec3, device=device),
+            body_depth=wp.zeros(n_body, dtype=wp.vec2, device=device),
+            body_wrench=wp.zeros(n_body, dtype=wp.spatial_vector, device=device),
             tri_count=int(body_all.shape[0]),
             tris_per_copy=int(per_copy),
         )
+
+
+_PRESSURE_MODES = {"auto": 1, "triangles": 2}
 
 
 def eval_water(
@@ -111,33 +157,69 @@ def eval_water(
     body_qd: wp.array,
     body_com: wp.array,
     body_f: wp.array,
+    *,
+    pressure: str = "auto",
 ) -> None:
-    """Adds drag and buoyancy of every triangle to ``body_f`` (torque about the centre of mass, force; world)."""
+    """Adds drag and buoyancy of every triangle to ``body_f`` (torque about the centre of mass, force; world).
+
+    Args:
+        water: Water parameters.
+        tris: Triangle and per-body arrays of every copy.
+        body_q: Body transforms, transform [B].
+        body_qd: Body twists (angular velocity, velocity of the centre of mass), world, spatial_vector [B].
+        body_com: Centres of mass in body coordinates, vec3 [B].
+        body_f: Wrenches to add to, spatial_vector [B].
+        pressure: ``"auto"``: per-triangle pressure only for bodies that reach the surface, the identical closed
+            form ``rho V g`` through the centroid of volume for the others (the fast path); ``"triangles"``:
+            per-triangle pressure for every body (the reference the tests compare the fast path with).
+    """
     if tris.tri_count == 0:
         return
+    if pressure not in _PRESSURE_MODES:
+        raise ValueError(f"pressure must be one of {sorted(_PRESSURE_MODES)}, got {pressure!r}")
+    mode = _PRESSURE_MODES[pressure] if water.buoyancy else 0
+    device = body_f.device
+    up = wp.vec3(0.0, 0.0, 1.0)
+    has_surface = int(water.surface_height is not None)
+    surface = float(water.surface_height) if water.surface_height is not None else 0.0
     wp.launch(
-        water_kernels.eval_water,
+        water_kernels.eval_water_bodies,
+        dim=tris.body_count,
+        inputs=[body_q, body_qd, body_com, tris.body_radius, up, wp.vec3(*[float(c) for c in water.current]),
+                surface, has_surface, mode],  # fmt: skip
+        outputs=[tris.body_omega_b, tris.body_vel_b, tris.body_up_b, tris.body_depth, tris.body_wrench],
+        device=device,
+    )
+    wp.launch(
+        water_kernels.eval_water_triangles,
         dim=tris.tri_count,
         inputs=[
-            body_q,
-            body_qd,
             body_com,
+            tris.body_omega_b,
+            tris.body_vel_b,
+            tris.body_up_b,
+            tris.body_depth,
             tris.tri_body,
             tris.tri_vertex,
             tris.tri_centroid,
             tris.tri_normal,
             tris.tri_area,
-            wp.vec3(0.0, 0.0, 1.0),
             float(water.density),
             float(water.gravity),
             float(water.drag_coefficient),
             float(water.linear_drag),
             float(water.skin_friction),
-            wp.vec3(*[float(c) for c in water.current]),
-            float(water.surface_height) if water.surface_height is not None else 0.0,
-            int(water.surface_height is not None),
-            int(water.buoyancy),
+            has_surface,
+            mode,
         ],
+        outputs=[tris.body_wrench],
+        device=device,
+    )
+    wp.launch(
+        water_kernels.apply_water_wrench,
+        dim=tris.body_count,
+        inputs=[body_q, body_com, tris.body_volume, tris.body_volume_centroid, tris.body_depth, tris.body_wrench, up,
+                float(water.density), float(water.gravity), mode],  # fmt: skip
         outputs=[body_f],
-        device=body_f.device,
+        device=device,
     )

@@ -91,7 +91,7 @@ class World:
         self.physics = sim.build(bodies, hinges, copies=copies, device=device, integrator=integrator)
         self.device = self.physics.device
         surfaces = [meshlib.surface(b.mesh, name=f"body '{b.name}'") for b in bodies]
-        self.tris = TriangleArrays.build(surfaces, copies=copies, device=self.device)
+        self.tris = TriangleArrays.build(surfaces, copies=copies, device=self.device, body_com=self.physics.body_com)
         self.state = self.physics.state()
         self._next = self.physics.state()
         self.control = self.physics.control()
