@@ -145,11 +145,11 @@ def eval_drive_targets(
     drive_command_index: wp.array(dtype=wp.int32),
     drive_lower: wp.array(dtype=float),
     drive_upper: wp.array(dtype=float),
-    drive_axis_index: wp.array(dtype=wp.int32),
+    drive_hinge: wp.array(dtype=wp.int32),
     # outputs
-    joint_act: wp.array(dtype=float),
+    hinge_target: wp.array(dtype=float),
 ):
     """Target angle of each directly driven hinge: the command ``s`` in [0, 1] spans the hinge's limits."""
     tid = wp.tid()
     s = wp.clamp(command[drive_command_index[tid]], 0.0, 1.0)
-    joint_act[drive_axis_index[tid]] = drive_lower[tid] + s * (drive_upper[tid] - drive_lower[tid])
+    hinge_target[drive_hinge[tid]] = drive_lower[tid] + s * (drive_upper[tid] - drive_lower[tid])

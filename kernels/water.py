@@ -230,7 +230,7 @@ def eval_water_triangles(
         e0 = depth[0] - wp.dot(up_b, tri_vertex[tid, 0] - com)
         e1 = depth[0] - wp.dot(up_b, tri_vertex[tid, 1] - com)
         e2 = depth[0] - wp.dot(up_b, tri_vertex[tid, 2] - com)
-        unused, wet = submerged_pressure(tri_vertex[tid, 0], tri_vertex[tid, 1], tri_vertex[tid, 2], e0, e1, e2, 0.0)
+        _w, wet = submerged_pressure(tri_vertex[tid, 0], tri_vertex[tid, 1], tri_vertex[tid, 2], e0, e1, e2, 0.0)
 
     if wet > 0.0:
         r = tri_centroid[tid] - com

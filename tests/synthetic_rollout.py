@@ -8,6 +8,8 @@ runs from body 0 over a via point on body 1 to body 2 (command 1). Two eyes sit 
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from warp_animats import mesh
@@ -100,7 +102,7 @@ def muscle_lengths(geometry: AnimatGeometry, body_q: np.ndarray) -> np.ndarray:
     out = []
     for m in geometry.muscles:
         pts = [body_q[..., b, :3] + quat_rotate(body_q[..., b, 3:], np.asarray(x)) for b, x in m.path]
-        out.append(sum(np.linalg.norm(b - a, axis=-1) for a, b in zip(pts[:-1], pts[1:])))
+        out.append(sum(np.linalg.norm(b - a, axis=-1) for a, b in itertools.pairwise(pts)))
     return np.stack(out, axis=-1)
 
 

@@ -20,8 +20,17 @@ def two_free_plates(gap=0.06):
 
 
 def spring(name, a_point, b_point, *, k=20.0, b=0.1, sigma=0.0, side=1, rest=None, bodies=(0, 1), command=0):
-    return MuscleDef(name, "spring", (Attachment(bodies[0], a_point), Attachment(bodies[1], b_point)), command,
-                     stiffness=k, damping=b, rest_length=rest, sigma=sigma, side=side)  # fmt: skip
+    return MuscleDef(
+        name,
+        "spring",
+        (Attachment(bodies[0], a_point), Attachment(bodies[1], b_point)),
+        command,
+        stiffness=k,
+        damping=b,
+        rest_length=rest,
+        sigma=sigma,
+        side=side,
+    )
 
 
 def no_gravity(world):
@@ -35,16 +44,22 @@ def wrench(world):
 
 
 def test_spring_at_natural_length_at_rest_exerts_nothing(device):
-    world = World(two_free_plates(), [], muscles=[spring("m", (-0.025, 0, 0), (0.025, 0, 0))], command_count=1,
-                  device=device)  # fmt: skip
+    world = World(
+        two_free_plates(), [], muscles=[spring("m", (-0.025, 0, 0), (0.025, 0, 0))], command_count=1, device=device
+    )
     # the rest length is the float32 distance of the attachments: k times a float32 rounding of 0.01 m, ~1e-7 N
     assert np.abs(wrench(world)).max() < 1e-6
 
 
 def test_stretched_spring_pulls_with_k_x_along_the_line(device):
     rest = 0.005  # attachments 0.01 apart: stretched by x = 0.005
-    world = World(two_free_plates(), [], muscles=[spring("m", (-0.025, 0, 0), (0.025, 0, 0), rest=rest)],
-                  command_count=1, device=device)  # fmt: skip
+    world = World(
+        two_free_plates(),
+        [],
+        muscles=[spring("m", (-0.025, 0, 0), (0.025, 0, 0), rest=rest)],
+        command_count=1,
+        device=device,
+    )
     f = wrench(world)
     np.testing.assert_allclose(f[0, 3:], [-20.0 * 0.005, 0, 0], rtol=1e-5, atol=1e-9)  # a pulled toward b (-x)
     np.testing.assert_allclose(f[1, 3:], [20.0 * 0.005, 0, 0], rtol=1e-5, atol=1e-9)
@@ -52,8 +67,13 @@ def test_stretched_spring_pulls_with_k_x_along_the_line(device):
 
 
 def test_damper_opposes_the_rate_of_change_of_length(device):
-    world = World(two_free_plates(), [], muscles=[spring("m", (-0.025, 0, 0), (0.025, 0, 0), k=0.0, b=0.1)],
-                  command_count=1, device=device)  # fmt: skip
+    world = World(
+        two_free_plates(),
+        [],
+        muscles=[spring("m", (-0.025, 0, 0), (0.025, 0, 0), k=0.0, b=0.1)],
+        command_count=1,
+        device=device,
+    )
     qd = np.zeros((2, 6), dtype=np.float32)
     qd[1, 3] = -0.2  # b moves away: lengthening at 0.2 m/s
     world.state.body_qd.assign(qd)
@@ -118,11 +138,19 @@ def _random_motion(world, rng):
 
 def test_viscoelastic_muscle_with_via_point_matches_numpy(device, rng):
     bodies, hinges = _chain3()
-    m = MuscleDef("flexor", "viscoelastic",
-                  (Attachment(0, (0.0, 0.008, 0.0)), Attachment(1, (0.0, 0.008, 0.0)), Attachment(2, (0.01, 0.008, 0))),
-                  command=0, stiffness=3.0, damping=0.2, rest_length=0.09, max_force=2.0)  # fmt: skip
-    s2 = spring("pair", (-0.02, -0.008, 0.0), (0.0, -0.008, 0.0), bodies=(0, 2), sigma=0.5, side=-1, rest=0.08,
-                command=1)  # fmt: skip
+    m = MuscleDef(
+        "flexor",
+        "viscoelastic",
+        (Attachment(0, (0.0, 0.008, 0.0)), Attachment(1, (0.0, 0.008, 0.0)), Attachment(2, (0.01, 0.008, 0))),
+        command=0,
+        stiffness=3.0,
+        damping=0.2,
+        rest_length=0.09,
+        max_force=2.0,
+    )
+    s2 = spring(
+        "pair", (-0.02, -0.008, 0.0), (0.0, -0.008, 0.0), bodies=(0, 2), sigma=0.5, side=-1, rest=0.08, command=1
+    )
     world = World(bodies, hinges, muscles=[m, s2], command_count=2, device=device)
     for _ in range(3):
         _random_motion(world, rng)
@@ -142,8 +170,15 @@ def test_viscoelastic_muscle_with_via_point_matches_numpy(device, rng):
 
 def test_viscoelastic_muscle_is_silent_at_zero_and_pulls_more_with_z(device):
     bodies, hinges = _chain3()
-    m = MuscleDef("flexor", "viscoelastic", (Attachment(0, (0.0, 0.008, 0.0)), Attachment(2, (0.0, 0.008, 0.0))),
-                  command=0, stiffness=5.0, damping=0.1, max_force=1.0)  # fmt: skip
+    m = MuscleDef(
+        "flexor",
+        "viscoelastic",
+        (Attachment(0, (0.0, 0.008, 0.0)), Attachment(2, (0.0, 0.008, 0.0))),
+        command=0,
+        stiffness=5.0,
+        damping=0.1,
+        max_force=1.0,
+    )
     world = World(bodies, hinges, muscles=[m], command_count=1, device=device)
     world.set_commands([0.0])
     assert np.all(wrench(world) == 0.0)
@@ -154,8 +189,9 @@ def test_viscoelastic_muscle_is_silent_at_zero_and_pulls_more_with_z(device):
         pulls.append(world.muscles.muscle_force.numpy()[0])
     assert pulls[0] > 0 and pulls[1] > pulls[0] and pulls[2] > pulls[1]
     # stretched far beyond its natural length it still pulls; compressed hard it never pushes
-    m_short = MuscleDef("m", "viscoelastic", m.path, command=0, stiffness=50.0, damping=0.0, rest_length=0.5,
-                        max_force=1.0)  # fmt: skip
+    m_short = MuscleDef(
+        "m", "viscoelastic", m.path, command=0, stiffness=50.0, damping=0.0, rest_length=0.5, max_force=1.0
+    )
     world = World(bodies, hinges, muscles=[m_short], command_count=1, device=device)
     world.set_commands([1.0])
     assert np.all(wrench(world) == 0.0)
@@ -257,7 +293,7 @@ def test_muscle_wrenches_are_internal_at_every_step(device):
             stiffness=10.0,
             damping=0.5,
             max_force=0.5,
-        ),  # fmt: skip
+        ),
     ]
     world = no_gravity(World(two_free_plates(gap=0.07), [], muscles=muscles, command_count=2, device=device))
     world.set_commands([0.5, 0.7])
@@ -291,7 +327,7 @@ def test_muscles_conserve_momentum_in_empty_space(device):
             stiffness=10.0,
             damping=0.5,
             max_force=0.5,
-        ),  # fmt: skip
+        ),
     ]
     world = no_gravity(World(two_free_plates(gap=0.07), [], muscles=muscles, command_count=2, device=device))
     world.set_commands([0.5, 0.7])
@@ -313,8 +349,9 @@ def test_muscles_conserve_momentum_in_empty_space(device):
 def test_direct_drive_reaches_commanded_angle_within_limits(device):
     plate = mesh.box(PLATE, segments=2)
     bodies = [sim.BodyDef("a", plate, 1000.0), sim.BodyDef("b", plate, 1000.0, position=(-0.05, 0, 0))]
-    hinges = [sim.HingeDef("j", 0, 1, anchor=(-0.025, 0, 0), axis=(0, 0, 1), limit_lower=-0.6, limit_upper=0.6,
-                           drive_ke=50.0, drive_kd=0.0)]  # fmt: skip
+    hinges = [
+        sim.HingeDef("j", 0, 1, anchor=(-0.025, 0, 0), axis=(0, 0, 1), limit_lower=-0.6, limit_upper=0.6, drive_ke=50.0)
+    ]
     world = World(bodies, hinges, drives=[DriveDef(0, 0)], command_count=1, water=Water(), device=device)
     for s, target in ((0.75, 0.3), (0.25, -0.3), (1.0, 0.6), (0.0, -0.6)):
         world.set_commands([s])
@@ -346,9 +383,18 @@ def test_via_point_off_the_chain_is_rejected(device):
     plate = mesh.box(PLATE, segments=2)
     # a Y-shaped tree: 0 is the root, 1 and 2 hang on it, 3 hangs on 2
     bodies = [sim.BodyDef(str(i), plate, 1000.0, position=(-0.05 * i, 0.0, 0.0)) for i in range(4)]
-    hinges = [sim.HingeDef(f"j{i}", p, c, anchor=(-0.05 * c + 0.025, 0, 0), axis=(0, 0, 1))
-              for i, (p, c) in enumerate([(0, 1), (0, 2), (2, 3)])]  # fmt: skip
-    bad = MuscleDef("m", "viscoelastic", (Attachment(0, (0, 0, 0)), Attachment(1, (0, 0, 0)), Attachment(3, (0, 0, 0))),
-                    command=0, stiffness=1.0, damping=0.0, max_force=1.0)  # fmt: skip
-    with pytest.raises(ValueError, match="muscle 'm'.*via point path\\[1\\].*not between"):
+    hinges = [
+        sim.HingeDef(f"j{i}", p, c, anchor=(-0.05 * c + 0.025, 0, 0), axis=(0, 0, 1))
+        for i, (p, c) in enumerate([(0, 1), (0, 2), (2, 3)])
+    ]
+    bad = MuscleDef(
+        "m",
+        "viscoelastic",
+        (Attachment(0, (0, 0, 0)), Attachment(1, (0, 0, 0)), Attachment(3, (0, 0, 0))),
+        command=0,
+        stiffness=1.0,
+        damping=0.0,
+        max_force=1.0,
+    )
+    with pytest.raises(ValueError, match=r"muscle 'm'.*via point path\[1\].*not between"):
         World(bodies, hinges, muscles=[bad], command_count=1, device=device)

@@ -25,7 +25,7 @@ def test_force_at_centre_of_mass_turns_nothing(device):
     s0, s1 = phys.state(), phys.state()
     for _ in range(100):
         s0.body_f.assign(np.array([[0, 0, 0, 0.3, -0.2, 0.5]], dtype=np.float32))  # (torque, force) at the COM
-        phys.step(s0, s1, None, 1e-3)
+        phys.step(s0, s1, 1e-3)
         s0, s1 = s1, s0
     qd = s0.body_qd.numpy()[0]
     assert np.abs(qd[:3]).max() < 1e-6  # no rotation
@@ -41,7 +41,7 @@ def test_torque_is_about_the_centre_of_mass_in_world_frame(device):
     com_world_0 = _com_world(phys, s0)
     tau = np.array([0.0, 0.0, 1e-4])
     s0.body_f.assign(np.array([[*tau, 0, 0, 0]], dtype=np.float32))
-    phys.step(s0, s1, None, 1e-3)
+    phys.step(s0, s1, 1e-3)
     w = s1.body_qd.numpy()[0, :3]
     q = s0.body_q.numpy()[0, 3:]
     inertia_world = _rot(q) @ phys.model.body_inertia.numpy()[0] @ _rot(q).T
@@ -65,8 +65,9 @@ def _two_plate_chain():
         sim.BodyDef("a", plate, 1000.0, position=(0.0, 0.0, 0.0)),
         sim.BodyDef("b", plate, 1000.0, position=(-0.05, 0.0, 0.0)),
     ]
-    hinges = [sim.HingeDef("j", 0, 1, anchor=(-0.025, 0.0, 0.0), axis=(0.0, 0.0, 1.0), limit_lower=-1.0,
-                           limit_upper=1.0)]  # fmt: skip
+    hinges = [
+        sim.HingeDef("j", 0, 1, anchor=(-0.025, 0.0, 0.0), axis=(0.0, 0.0, 1.0), limit_lower=-1.0, limit_upper=1.0)
+    ]
     return bodies, hinges
 
 
@@ -79,9 +80,25 @@ def test_replication_equals_add_builder(device):
         ref.add_builder(one)
     ref._ground_created = True
     ref = ref.finalize(device=device)
-    for name in ("body_q", "body_mass", "body_inertia", "body_com", "joint_parent", "joint_child", "joint_X_p",
-                 "joint_X_c", "joint_axis", "joint_q_start", "joint_qd_start", "joint_axis_start", "joint_type",
-                 "joint_limit_lower", "joint_limit_upper", "articulation_start", "joint_q"):  # fmt: skip
+    for name in (
+        "body_q",
+        "body_mass",
+        "body_inertia",
+        "body_com",
+        "joint_parent",
+        "joint_child",
+        "joint_X_p",
+        "joint_X_c",
+        "joint_axis",
+        "joint_q_start",
+        "joint_qd_start",
+        "joint_axis_start",
+        "joint_type",
+        "joint_limit_lower",
+        "joint_limit_upper",
+        "articulation_start",
+        "joint_q",
+    ):
         np.testing.assert_array_equal(getattr(tiled, name).numpy(), getattr(ref, name).numpy(), err_msg=name)
     assert tiled.shape_count == 0  # no ground plane shape whose body is -1
 

@@ -99,8 +99,13 @@ def test_kernel_matches_numpy_reference(pressure, device, rng):
             pos = rng.uniform(-0.03, 0.03, 3)
             qd = np.r_[rng.normal(0, 3.0, 3), rng.normal(0, 0.5, 3)]
             kw = dict(rho=RHO, g=G, c_w=1.1, c_lin=0.3, c_skin=0.02, current=(0.1, -0.05, 0.02), surface=surface)
-            water = Water(drag_coefficient=1.1, linear_drag=0.3, skin_friction=0.02, current=(0.1, -0.05, 0.02),
-                          surface_height=surface)  # fmt: skip
+            water = Water(
+                drag_coefficient=1.1,
+                linear_drag=0.3,
+                skin_friction=0.02,
+                current=(0.1, -0.05, 0.02),
+                surface_height=surface,
+            )
             t_k, f_k = kernel_wrench(body, np.r_[pos, q], qd, water, device, com=com, pressure=pressure)
             t_r, f_r = water_wrench(np.r_[pos, q], qd, com, surf.vertices, surf.centroid, surf.normal, surf.area, **kw)
             # rtol 1e-5 on the total, with an absolute floor at float32 resolution of the largest term
@@ -142,8 +147,9 @@ def test_rotating_plate_drag_torque_converges_to_surface_integral(segments, tol,
     L, H = 0.1, 0.05
     body = mesh.box((L, H, 0.001), segments=segments)
     omega = 4.0
-    torque, force = kernel_wrench(body, np.r_[0, 0, 0, 0, 0, 0, 1], np.r_[0, omega, 0, 0, 0, 0],
-                                  Water(buoyancy=False), device)  # fmt: skip
+    torque, force = kernel_wrench(
+        body, np.r_[0, 0, 0, 0, 0, 0, 1], np.r_[0, omega, 0, 0, 0, 0], Water(buoyancy=False), device
+    )
     exact = RHO * 1.0 * omega**2 * H * L**4 / 64.0
     err = abs(-torque[1] - exact) / exact
     # midpoint rule on x^3 converges as 1/n^2: default 8 segments -> err ~ 0.8 %, 32 -> 0.05 %

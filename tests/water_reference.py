@@ -36,8 +36,23 @@ def _clip(v, e):
     ]
 
 
-def water_wrench(body_q, body_qd, com, vertices, centroid, normal, area, *, rho, g, c_w, c_lin=0.0, c_skin=0.0,
-                 current=(0, 0, 0), surface=None):  # fmt: skip
+def water_wrench(
+    body_q,
+    body_qd,
+    com,
+    vertices,
+    centroid,
+    normal,
+    area,
+    *,
+    rho,
+    g,
+    c_w,
+    c_lin=0.0,
+    c_skin=0.0,
+    current=(0, 0, 0),
+    surface=None,
+):
     """Total (torque about the centre of mass, force), world frame, of one body's triangles."""
     p, q = body_q[:3], body_q[3:]
     up_b = rotate_inv(q, np.array([0.0, 0.0, 1.0]))

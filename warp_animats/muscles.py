@@ -292,14 +292,14 @@ class DriveArrays:
         drive_command_index: Global command index, int32 [D].
         drive_lower: Lower limit of the hinge, float32 [D], rad.
         drive_upper: Upper limit of the hinge, float32 [D], rad.
-        drive_axis_index: Index into ``control.joint_act``, int32 [D].
+        drive_hinge: Global hinge index, int32 [D].
         drive_count: ``D``.
     """
 
     drive_command_index: wp.array
     drive_lower: wp.array
     drive_upper: wp.array
-    drive_axis_index: wp.array
+    drive_hinge: wp.array
     drive_count: int
 
     @classmethod
@@ -308,25 +308,27 @@ class DriveArrays:
         copies, nh = physics.copies, physics.hinges_per_copy
         h = np.array([d.hinge for d in drives], dtype=np.int64)
         glob = (h[None, :] + nh * np.arange(copies)[:, None]).ravel()
-        cmd = (np.array([d.command for d in drives], dtype=np.int64)[None, :]
-               + commands_per_copy * np.arange(copies)[:, None]).ravel()  # fmt: skip
+        cmd = (
+            np.array([d.command for d in drives], dtype=np.int64)[None, :]
+            + commands_per_copy * np.arange(copies)[:, None]
+        ).ravel()
         return cls(
             drive_command_index=wp.array(cmd.astype(np.int32), dtype=wp.int32, device=device),
             drive_lower=wp.array(physics.hinge_limit_lower[glob].astype(np.float32), dtype=float, device=device),
             drive_upper=wp.array(physics.hinge_limit_upper[glob].astype(np.float32), dtype=float, device=device),
-            drive_axis_index=wp.array(physics.hinge_axis_index[glob].astype(np.int32), dtype=wp.int32, device=device),
+            drive_hinge=wp.array(glob.astype(np.int32), dtype=wp.int32, device=device),
             drive_count=int(glob.shape[0]),
         )
 
 
-def eval_drive_targets(drives: DriveArrays, command: wp.array, joint_act: wp.array) -> None:
-    """Writes each driven hinge's target angle (rad) into ``joint_act`` (the control of the joint drives)."""
+def eval_drive_targets(drives: DriveArrays, command: wp.array, hinge_target: wp.array) -> None:
+    """Writes each driven hinge's target angle (rad) into ``hinge_target``."""
     if drives.drive_count == 0:
         return
     wp.launch(
         muscle_kernels.eval_drive_targets,
         dim=drives.drive_count,
-        inputs=[command, drives.drive_command_index, drives.drive_lower, drives.drive_upper, drives.drive_axis_index],
-        outputs=[joint_act],
-        device=joint_act.device,
+        inputs=[command, drives.drive_command_index, drives.drive_lower, drives.drive_upper, drives.drive_hinge],
+        outputs=[hinge_target],
+        device=hinge_target.device,
     )

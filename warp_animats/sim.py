@@ -1,21 +1,25 @@
-"""The one place that calls ``warp.sim``: building the articulated model, its states, and the integrator.
+"""The one place that calls ``warp.sim``: building the articulated model, its states, and the time step.
 
 A later move to warp.sim's successor (Newton) touches this module only. Everything else sees plain Warp arrays:
 ``state.body_q`` (transforms of the body origins, world), ``state.body_qd`` and ``state.body_f`` with the
 conventions below.
 
-Integrator: XPBD (``warp.sim.XPBDIntegrator``), chosen by measurement on the six-plate fish (2-core CPU, see the
-water issue's note and ``scripts/bench_water.py``):
+Time step, chosen by measurement on the six-plate fish (2-core CPU; figures in the water and rollout issues' notes):
+warp.sim's unconstrained rigid-body step (``Integrator.integrate_bodies``: forces, gravity, gyroscopic term,
+semi-implicit Euler), then the hinges projected Gauss-Seidel style per animat (``kernels/articulation.py``, the
+XPBD scheme of Mueller et al. 2020), then velocities from the change of pose. Why not one of warp.sim's integrators:
 
-* stability: XPBD's joints are position constraints, stable at the fish's step (1/600 s and above) with no
-  gain tuning; the semi-implicit integrator's penalty joints blew up at 1/600 s with default attachment gains.
-* joint error: with 4 iterations the hinge-point separation stays below 1e-4 m under swimming loads.
-* speed: ~3-4x the semi-implicit integrator and ~6x Featherstone for a bare fish at N = 1024.
-* conventions: maximal coordinates, so every body's velocity is directly available to the water kernel; Featherstone
-  would need child-link twists rebuilt from ``joint_qd`` and wrenches about the world origin.
+* ``XPBDIntegrator`` sweeps all joints in parallel (Jacobi) and did not converge on the 6-plate chain: the same
+  open-loop swim ended 0.23, 0.31 and 0.28 m along with 4, 8 and 16 iterations (dt = 5 ms), at 1.5-6 ms a step for
+  100 fish; with relaxation 1.0 it diverged. Its unequal default relaxations (0.7 linear, 0.4 angular) also scale the
+  two parts of one positional correction differently, which left a muscle-loaded hinge 0.12 rad off its static
+  balance.
+* ``FeatherstoneIntegrator`` is exact in joint space but took 6.3 ms a step for 100 fish (56 ms for 1024), its
+  wrenches are about the world origin with the opposite sign, and child-link twists need rebuilding.
+* ``SemiImplicitIntegrator``'s penalty joints blew up at 1/600 s with default gains.
 
-Conventions (XPBD and semi-implicit, ``warp/sim/integrator.py::integrate_rigid_body``), pinned by
-``tests/test_sim.py``:
+The Gauss-Seidel sweep owns one copy per thread, converges along the chain in 2-4 passes, and costs a fraction of
+either. Conventions of ``warp/sim/integrator.py::integrate_rigid_body``, pinned by ``tests/test_sim.py``:
 
 * ``body_q[b]``: transform (position of the body origin, rotation xyzw), world frame.
 * ``body_qd[b]``: (angular velocity, linear velocity of the centre of mass), world frame, rad/s and m/s.
@@ -52,6 +56,7 @@ def _import_warp_sim():
 _import_warp_sim()
 
 from . import mesh as meshlib  # noqa: E402
+from .kernels import articulation as articulation_kernels  # noqa: E402
 
 #: World up axis (z-up, as MuJoCo and USD's ``upAxis = "Z"``).
 UP = (0.0, 0.0, 1.0)
@@ -88,9 +93,8 @@ class HingeDef:
         axis: World direction of the hinge axis at rest (normalised here).
         limit_lower: Lower angle limit, rad.
         limit_upper: Upper angle limit, rad.
-        drive_ke: Stiffness of the joint target drive (0: no drive). XPBD uses ``1 / drive_ke`` as the
-            constraint compliance.
-        drive_kd: Damping of the joint target drive.
+        drive_ke: Torsional stiffness toward the hinge's target angle, N m/rad (0: free hinge); the target is 0
+            (a passive spring) unless a drive sets it. Enforced as the XPBD compliance ``1 / drive_ke``.
     """
 
     name: str
@@ -101,37 +105,30 @@ class HingeDef:
     limit_lower: float = -math.pi
     limit_upper: float = math.pi
     drive_ke: float = 0.0
-    drive_kd: float = 0.0
 
 
 @dataclass(frozen=True)
 class IntegratorConfig:
-    """Options of the XPBD integrator.
+    """Options of the time step.
 
     Attributes:
-        iterations: Constraint iterations per step.
-        joint_relaxation: Relaxation of the joint corrections, in (0, 1]. warp.sim takes a linear and an angular
-            relaxation, but it scales the linear and the angular part of the *same* positional correction by them:
-            unequal values (its defaults are 0.7 and 0.4) apply a torque that no force explains, which held a
-            muscle-loaded hinge 0.12 rad away from its static balance. One value is used for both.
+        iterations: Gauss-Seidel passes over each animat's hinges per step.
     """
 
     iterations: int = 4
-    joint_relaxation: float = 0.8
 
     def __post_init__(self):
-        if not isinstance(self.iterations, int) or self.iterations < 1:
+        if not isinstance(self.iterations, int) or isinstance(self.iterations, bool) or self.iterations < 1:
             raise ValueError(f"IntegratorConfig.iterations must be a positive integer, got {self.iterations!r}")
-        if not 0.0 < self.joint_relaxation <= 1.0:
-            raise ValueError(f"IntegratorConfig.joint_relaxation must be in (0, 1], got {self.joint_relaxation!r}")
 
 
 @dataclass
 class PhysicsModel:
-    """A finalized articulated model of ``copies`` identical animats and its integrator.
+    """A finalized articulated model of ``copies`` identical animats and its time step.
 
     Attributes:
         model: The ``warp.sim.Model`` (bodies of copy ``c`` are ``c * bodies_per_copy + b``).
+        config: Time-step options.
         copies: Number of replicated animats.
         bodies_per_copy: Bodies of one animat.
         hinges_per_copy: Hinges of one animat (the free root joint is not counted).
@@ -140,15 +137,20 @@ class PhysicsModel:
         body_com: Centre of mass per body of one copy (body frame), shape [bodies_per_copy, 3], m.
         hinge_parent: Parent body per hinge (global index), int32 [copies * hinges_per_copy].
         hinge_child: Child body per hinge (global index), int32 [copies * hinges_per_copy].
-        hinge_X_p: Hinge frame in the parent body, transform [copies * hinges_per_copy].
-        hinge_X_c: Hinge frame in the child body, transform [copies * hinges_per_copy].
+        hinge_X_p: Hinge frame in the parent body's frame, transform [copies * hinges_per_copy].
+        hinge_X_c: Hinge frame in the child body's frame, transform [copies * hinges_per_copy].
         hinge_axis: Hinge axis in the hinge frame, vec3 [copies * hinges_per_copy].
-        hinge_limit_lower: rad, float [copies * hinges_per_copy] (host copy, numpy).
-        hinge_limit_upper: rad, float [copies * hinges_per_copy] (host copy, numpy).
+        hinge_lower: Lower angle limit, float32 [copies * hinges_per_copy], rad.
+        hinge_upper: Upper angle limit, float32 [copies * hinges_per_copy], rad.
+        hinge_stiffness: Torsional stiffness toward the target, float32 [copies * hinges_per_copy], N m/rad.
+        hinge_target: Target angle (set by drives; 0 otherwise), float32 [copies * hinges_per_copy], rad.
+        hinge_lambda: Scratch: accumulated drive multipliers of a step, float32 [copies * hinges_per_copy].
+        hinge_limit_lower: Host copy of the lower limits, numpy [copies * hinges_per_copy], rad.
+        hinge_limit_upper: Host copy of the upper limits, numpy [copies * hinges_per_copy], rad.
     """
 
     model: object
-    integrator: object
+    config: IntegratorConfig
     copies: int
     bodies_per_copy: int
     hinges_per_copy: int
@@ -160,9 +162,14 @@ class PhysicsModel:
     hinge_X_p: wp.array
     hinge_X_c: wp.array
     hinge_axis: wp.array
+    hinge_lower: wp.array
+    hinge_upper: wp.array
+    hinge_stiffness: wp.array
+    hinge_target: wp.array
+    hinge_lambda: wp.array
     hinge_limit_lower: np.ndarray
     hinge_limit_upper: np.ndarray
-    hinge_axis_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    _integrator: object = field(default=None, repr=False)
 
     @property
     def device(self):
@@ -178,13 +185,39 @@ class PhysicsModel:
         """A new state at the rest pose (``body_q``, ``body_qd``, ``body_f``)."""
         return self.model.state()
 
-    def control(self):
-        """A new control; ``control.joint_act`` holds joint drive targets (rad) at ``hinge_axis_index``."""
-        return self.model.control()
-
-    def step(self, state_in, state_out, control, dt: float) -> None:
+    def step(self, state_in, state_out, dt: float) -> None:
         """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the forces in ``state_in.body_f``."""
-        self.integrator.simulate(self.model, state_in, state_out, dt, control)
+        if self._integrator is None:
+            self._integrator = wp.sim.Integrator()
+        self._integrator.integrate_bodies(self.model, state_in, state_out, dt, 0.0)
+        if self.hinges_per_copy == 0:
+            return
+        m = self.model
+        wp.launch(
+            articulation_kernels.solve_hinges,
+            dim=self.copies,
+            inputs=[
+                state_in.body_q,
+                m.body_com,
+                m.body_inv_mass,
+                m.body_inv_inertia,
+                self.hinge_parent,
+                self.hinge_child,
+                self.hinge_X_p,
+                self.hinge_X_c,
+                self.hinge_axis,
+                self.hinge_lower,
+                self.hinge_upper,
+                self.hinge_stiffness,
+                self.hinge_target,
+                self.hinges_per_copy,
+                self.bodies_per_copy,
+                self.config.iterations,
+                float(dt),
+            ],
+            outputs=[self.hinge_lambda, state_out.body_q, state_out.body_qd],
+            device=self.device,
+        )
 
 
 def _one_copy_builder(bodies: list[BodyDef], hinges: list[HingeDef]):
@@ -208,30 +241,25 @@ def _one_copy_builder(bodies: list[BodyDef], hinges: list[HingeDef]):
     # the free joint must start at the root's rest pose, or eval_fk would move it to the origin
     root = builder.body_q[0]
     builder.joint_q[0:7] = [*root.p, *root.q]
-    axis_index = []
     for h in hinges:
         xp = _hinge_frame(bodies[h.parent], h.anchor)
         xc = _hinge_frame(bodies[h.child], h.anchor)
         axis = np.asarray(h.axis, dtype=np.float64)
         axis = axis / np.linalg.norm(axis)  # hinge frames are world-aligned at rest: the axis stays in world terms
-        mode = wp.sim.JOINT_MODE_TARGET_POSITION if h.drive_ke > 0.0 else wp.sim.JOINT_MODE_FORCE
-        axis_index.append(builder.joint_axis_total_count)
+        # the joint is the articulation's record (and Newton's input one day); kernels/articulation.py enforces it
         builder.add_joint_revolute(
             parent=h.parent,
             child=h.child,
             parent_xform=xp,
             child_xform=xc,
             axis=wp.vec3(*axis),
-            target=0.0 if h.drive_ke > 0.0 else None,
             target_ke=h.drive_ke,
-            target_kd=h.drive_kd,
-            mode=mode,
             limit_lower=h.limit_lower,
             limit_upper=h.limit_upper,
             armature=0.0,  # the default 1e-2 kg m^2 dwarfs a plate's inertia (~1e-5)
             name=h.name,
         )
-    return builder, np.array(mass), np.array(volume), np.array(com), np.array(axis_index, dtype=np.int64)
+    return builder, np.array(mass), np.array(volume), np.array(com)
 
 
 def _hinge_frame(body: BodyDef, anchor) -> wp.transform:
@@ -251,12 +279,35 @@ def _replicate(one, copies: int):
     big = wp.sim.ModelBuilder(up_vector=one.up_vector, gravity=one.gravity)
     nb, nj = one.body_count, one.joint_count
     tiled = [
-        "body_inertia", "body_mass", "body_inv_inertia", "body_inv_mass", "body_com", "body_q", "body_qd",
-        "body_name", "joint_type", "joint_enabled", "joint_X_p", "joint_X_c", "joint_q", "joint_qd",
-        "joint_armature", "joint_axis", "joint_axis_dim", "joint_axis_mode", "joint_name", "joint_act",
-        "joint_limit_lower", "joint_limit_upper", "joint_limit_ke", "joint_limit_kd", "joint_target_ke",
-        "joint_target_kd", "joint_linear_compliance", "joint_angular_compliance",
-    ]  # fmt: skip
+        "body_inertia",
+        "body_mass",
+        "body_inv_inertia",
+        "body_inv_mass",
+        "body_com",
+        "body_q",
+        "body_qd",
+        "body_name",
+        "joint_type",
+        "joint_enabled",
+        "joint_X_p",
+        "joint_X_c",
+        "joint_q",
+        "joint_qd",
+        "joint_armature",
+        "joint_axis",
+        "joint_axis_dim",
+        "joint_axis_mode",
+        "joint_name",
+        "joint_act",
+        "joint_limit_lower",
+        "joint_limit_upper",
+        "joint_limit_ke",
+        "joint_limit_kd",
+        "joint_target_ke",
+        "joint_target_kd",
+        "joint_linear_compliance",
+        "joint_angular_compliance",
+    ]
     for attr in tiled:
         setattr(big, attr, list(getattr(one, attr)) * copies)
 
@@ -298,7 +349,7 @@ def build(
         hinges: Its hinges; each hinge's child must be a body that no other hinge has as child.
         copies: Number of replicated animats (>= 1).
         device: Warp device (default: Warp's default device).
-        integrator: XPBD options.
+        integrator: Time-step options.
     """
     if not isinstance(copies, (int, np.integer)) or copies < 1:
         raise ValueError(f"copies must be a positive integer, got {copies!r}")
@@ -308,7 +359,7 @@ def build(
     if len(set(children)) != len(children) or 0 in children:
         raise ValueError("hinges: every body but the root (body 0) may be the child of at most one hinge")
     cfg = integrator or IntegratorConfig()
-    one, mass, volume, com, axis_index = _one_copy_builder(bodies, hinges)
+    one, mass, volume, com = _one_copy_builder(bodies, hinges)
     big = _replicate(one, int(copies))
     big._ground_created = True  # no ground plane: its shape has body -1, which kernels over shapes must not write
     device = wp.get_device(device)
@@ -325,17 +376,12 @@ def build(
     ax = [one.joint_axis[one.joint_axis_start[1 + j]] for j in range(nh)] * copies
     lower = np.tile([h.limit_lower for h in hinges], copies).astype(np.float64)
     upper = np.tile([h.limit_upper for h in hinges], copies).astype(np.float64)
-    axis_all = (axis_index[None, :] + one.joint_axis_total_count * idx).ravel()
+    stiffness = np.tile([h.drive_ke for h in hinges], copies).astype(np.float32)
+    nh_all = max(nh * copies, 1)
 
-    xpbd = wp.sim.XPBDIntegrator(
-        iterations=cfg.iterations,
-        joint_linear_relaxation=cfg.joint_relaxation,
-        joint_angular_relaxation=cfg.joint_relaxation,
-        angular_damping=0.0,
-    )
     return PhysicsModel(
         model=model,
-        integrator=xpbd,
+        config=cfg,
         copies=int(copies),
         bodies_per_copy=nb,
         hinges_per_copy=nh,
@@ -347,7 +393,11 @@ def build(
         hinge_X_p=wp.array(xp, dtype=wp.transform, device=device),
         hinge_X_c=wp.array(xc, dtype=wp.transform, device=device),
         hinge_axis=wp.array(ax, dtype=wp.vec3, device=device),
+        hinge_lower=wp.array(lower.astype(np.float32), dtype=float, device=device),
+        hinge_upper=wp.array(upper.astype(np.float32), dtype=float, device=device),
+        hinge_stiffness=wp.array(stiffness, dtype=float, device=device),
+        hinge_target=wp.zeros(nh_all, dtype=float, device=device),
+        hinge_lambda=wp.zeros(nh_all, dtype=float, device=device),
         hinge_limit_lower=lower,
         hinge_limit_upper=upper,
-        hinge_axis_index=axis_all,
     )

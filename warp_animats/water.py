@@ -185,8 +185,17 @@ def eval_water(
     wp.launch(
         water_kernels.eval_water_bodies,
         dim=tris.body_count,
-        inputs=[body_q, body_qd, body_com, tris.body_radius, up, wp.vec3(*[float(c) for c in water.current]),
-                surface, has_surface, mode],  # fmt: skip
+        inputs=[
+            body_q,
+            body_qd,
+            body_com,
+            tris.body_radius,
+            up,
+            wp.vec3(*[float(c) for c in water.current]),
+            surface,
+            has_surface,
+            mode,
+        ],
         outputs=[tris.body_omega_b, tris.body_vel_b, tris.body_up_b, tris.body_depth, tris.body_wrench],
         device=device,
     )
@@ -218,8 +227,18 @@ def eval_water(
     wp.launch(
         water_kernels.apply_water_wrench,
         dim=tris.body_count,
-        inputs=[body_q, body_com, tris.body_volume, tris.body_volume_centroid, tris.body_depth, tris.body_wrench, up,
-                float(water.density), float(water.gravity), mode],  # fmt: skip
+        inputs=[
+            body_q,
+            body_com,
+            tris.body_volume,
+            tris.body_volume_centroid,
+            tris.body_depth,
+            tris.body_wrench,
+            up,
+            float(water.density),
+            float(water.gravity),
+            mode,
+        ],
         outputs=[body_f],
         device=device,
     )

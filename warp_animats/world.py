@@ -62,7 +62,7 @@ class World:
         drives: Directly driven hinges of one animat.
         command_count: Commands (network outputs) per animat.
         device: Warp device.
-        integrator: XPBD options.
+        integrator: Time-step options.
     """
 
     def __init__(
@@ -94,7 +94,6 @@ class World:
         self.tris = TriangleArrays.build(surfaces, copies=copies, device=self.device, body_com=self.physics.body_com)
         self.state = self.physics.state()
         self._next = self.physics.state()
-        self.control = self.physics.control()
         self.force_terms: list[ForceTerm] = []
         self.hinge_q = wp.zeros(copies * len(hinges), dtype=float, device=self.device)
         self.command_count = command_count
@@ -133,12 +132,12 @@ class World:
             self.command.assign(command)
         else:
             wp.copy(self.command, command)
-        eval_drive_targets(self.drives, self.command, self.control.joint_act)
+        eval_drive_targets(self.drives, self.command, self.physics.hinge_target)
 
     def step(self, dt: float) -> None:
         """One physics step of ``dt`` seconds."""
         self.eval_forces(self.state)
-        self.physics.step(self.state, self._next, self.control, dt)
+        self.physics.step(self.state, self._next, dt)
         self.state, self._next = self._next, self.state
 
     def simulate(self, seconds: float, dt: float) -> None:

@@ -1,0 +1,170 @@
+"""Hinge constraints of each animat, projected Gauss-Seidel style (XPBD, Mueller et al. 2020), one thread per copy.
+
+After warp.sim's unconstrained rigid-body step (``integrate_bodies``: forces, gravity, gyroscopic term), every copy's
+hinges are projected in order, ``iterations`` times: the hinge points are pulled together, the hinge axes aligned,
+the angle kept inside its limits, and a compliant target (``1 / stiffness``) pulls toward the drive target. Then the
+velocities are rebuilt from the change of pose over the step. One thread owns all bodies of its copy, so the sweep is
+sequential along the chain (Gauss-Seidel), which converges in a few passes where a parallel (Jacobi) sweep over all
+joints does not.
+
+Poses are handled at the centre of mass: ``x = p + R com``.
+"""
+
+import warp as wp
+
+
+@wp.func
+def com_of(X: wp.transform, com: wp.vec3):
+    return wp.transform_point(X, com)
+
+
+@wp.func
+def inv_inertia_world(q: wp.quat, inv_inertia_body: wp.mat33):
+    R = wp.quat_to_matrix(q)
+    return R * inv_inertia_body * wp.transpose(R)
+
+
+@wp.func
+def rotate_by(q: wp.quat, dphi: wp.vec3):
+    """``q`` turned by the small rotation vector ``dphi`` (world frame), renormalised."""
+    dq = wp.quat(dphi[0], dphi[1], dphi[2], 0.0) * q
+    return wp.normalize(wp.quat(q[0] + 0.5 * dq[0], q[1] + 0.5 * dq[1], q[2] + 0.5 * dq[2], q[3] + 0.5 * dq[3]))
+
+
+@wp.func
+def hinge_angle_world(q_p: wp.quat, q_c: wp.quat, frame_p: wp.quat, frame_c: wp.quat, axis: wp.vec3):
+    """Signed hinge angle (rad) about ``axis`` (hinge frame) between the two bodies' hinge frames."""
+    q_rel = wp.quat_inverse(q_p * frame_p) * (q_c * frame_c)
+    s = wp.dot(wp.vec3(q_rel[0], q_rel[1], q_rel[2]), axis)
+    a = 2.0 * wp.atan2(s, q_rel[3])
+    if a > wp.pi:
+        a = a - 2.0 * wp.pi
+    if a <= -wp.pi:
+        a = a + 2.0 * wp.pi
+    return a
+
+
+@wp.kernel
+def solve_hinges(
+    body_q_prev: wp.array(dtype=wp.transform),
+    body_com: wp.array(dtype=wp.vec3),
+    body_inv_mass: wp.array(dtype=float),
+    body_inv_inertia: wp.array(dtype=wp.mat33),
+    hinge_parent: wp.array(dtype=wp.int32),
+    hinge_child: wp.array(dtype=wp.int32),
+    hinge_X_p: wp.array(dtype=wp.transform),
+    hinge_X_c: wp.array(dtype=wp.transform),
+    hinge_axis: wp.array(dtype=wp.vec3),
+    hinge_lower: wp.array(dtype=float),
+    hinge_upper: wp.array(dtype=float),
+    hinge_stiffness: wp.array(dtype=float),
+    hinge_target: wp.array(dtype=float),
+    hinges_per_copy: int,
+    bodies_per_copy: int,
+    iterations: int,
+    dt: float,
+    # outputs
+    hinge_lambda: wp.array(dtype=float),
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+):
+    n = wp.tid()
+    h0 = n * hinges_per_copy
+    for h in range(hinges_per_copy):
+        hinge_lambda[h0 + h] = 0.0
+
+    for _it in range(iterations):
+        for h in range(hinges_per_copy):
+            j = h0 + h
+            bp = hinge_parent[j]
+            bc = hinge_child[j]
+            Xp = body_q[bp]
+            Xc = body_q[bc]
+            cp = body_com[bp]
+            cc = body_com[bc]
+            qp = wp.transform_get_rotation(Xp)
+            qc = wp.transform_get_rotation(Xc)
+            xp = com_of(Xp, cp)
+            xc = com_of(Xc, cc)
+            mp = body_inv_mass[bp]
+            mc = body_inv_mass[bc]
+            Ip = inv_inertia_world(qp, body_inv_inertia[bp])
+            Ic = inv_inertia_world(qc, body_inv_inertia[bc])
+            fp = wp.transform_get_rotation(hinge_X_p[j])
+            fc = wp.transform_get_rotation(hinge_X_c[j])
+
+            # 1. hinge points coincide
+            Pp = wp.transform_point(Xp, wp.transform_get_translation(hinge_X_p[j]))
+            Pc = wp.transform_point(Xc, wp.transform_get_translation(hinge_X_c[j]))
+            d = Pc - Pp
+            c = wp.length(d)
+            if c > 1.0e-9:
+                nrm = d / c
+                rp = Pp - xp
+                rc = Pc - xc
+                rpn = wp.cross(rp, nrm)
+                rcn = wp.cross(rc, nrm)
+                w = mp + mc + wp.dot(rpn, Ip * rpn) + wp.dot(rcn, Ic * rcn)
+                if w > 0.0:
+                    imp = (-c / w) * nrm
+                    xp = xp - mp * imp
+                    xc = xc + mc * imp
+                    qp = rotate_by(qp, -(Ip * wp.cross(rp, imp)))
+                    qc = rotate_by(qc, Ic * wp.cross(rc, imp))
+
+            # 2. hinge axes aligned: turn the child's axis onto the parent's
+            axis = hinge_axis[j]
+            ap = wp.quat_rotate(qp * fp, axis)
+            ac = wp.quat_rotate(qc * fc, axis)
+            cr = wp.cross(ac, ap)
+            s = wp.length(cr)
+            if s > 1.0e-9:
+                nrm = cr / s
+                angle = wp.atan2(s, wp.dot(ac, ap))
+                w = wp.dot(nrm, Ip * nrm) + wp.dot(nrm, Ic * nrm)
+                if w > 0.0:
+                    lam = angle / w
+                    qc = rotate_by(qc, lam * (Ic * nrm))
+                    qp = rotate_by(qp, -lam * (Ip * nrm))
+
+            # 3. limits, then the compliant drive toward the target (a passive spring when the target stays 0)
+            ap = wp.quat_rotate(qp * fp, axis)
+            w = wp.dot(ap, Ip * ap) + wp.dot(ap, Ic * ap)
+            if w > 0.0:
+                theta = hinge_angle_world(qp, qc, fp, fc, axis)
+                corr = float(0.0)
+                if theta < hinge_lower[j]:
+                    corr = (hinge_lower[j] - theta) / w
+                elif theta > hinge_upper[j]:
+                    corr = (hinge_upper[j] - theta) / w
+                else:
+                    ke = hinge_stiffness[j]
+                    if ke > 0.0:
+                        target = wp.clamp(hinge_target[j], hinge_lower[j], hinge_upper[j])
+                        alpha = 1.0 / (ke * dt * dt)
+                        lam = hinge_lambda[j]
+                        dlam = (target - theta - alpha * lam) / (w + alpha)
+                        hinge_lambda[j] = lam + dlam
+                        corr = dlam
+                if corr != 0.0:
+                    qc = rotate_by(qc, corr * (Ic * ap))
+                    qp = rotate_by(qp, -corr * (Ip * ap))
+
+            body_q[bp] = wp.transform(xp - wp.quat_rotate(qp, cp), qp)
+            body_q[bc] = wp.transform(xc - wp.quat_rotate(qc, cc), qc)
+
+    # velocities from the change of pose over the step (first-order XPBD update)
+    b0 = n * bodies_per_copy
+    for k in range(bodies_per_copy):
+        b = b0 + k
+        X0 = body_q_prev[b]
+        X1 = body_q[b]
+        com = body_com[b]
+        v = (com_of(X1, com) - com_of(X0, com)) / dt
+        q0 = wp.transform_get_rotation(X0)
+        q1 = wp.transform_get_rotation(X1)
+        dq = q1 * wp.quat_inverse(q0)
+        omega = 2.0 / dt * wp.vec3(dq[0], dq[1], dq[2])
+        if dq[3] < 0.0:
+            omega = -omega
+        body_qd[b] = wp.spatial_vector(omega, v)
