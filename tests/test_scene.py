@@ -1,0 +1,251 @@
+"""Scenes: loading, validation errors, counts, eyes, the frog's legs, replication (issue: animats as scenes)."""
+
+import copy
+import dataclasses
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from tests.water_reference import rotate
+from warp_animats.animat import Animat
+from warp_animats.scene import SceneError, available_scenes, load_scene, parse_scene
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+EXPECTED = {
+    # bodies, joints, muscles, drives, sensors, inputs, hidden, outputs
+    "plate_fish": (6, 5, 6, 0, 2, 9, 9, 3),
+    "plate_fish_direct": (6, 5, 0, 5, 2, 9, 9, 5),
+    "frog": (9, 8, 18, 0, 2, 6, 14, 9),
+}
+
+
+def short(scene, seconds=1.0, **sim):
+    return dataclasses.replace(scene, simulation=dataclasses.replace(scene.simulation, episode_seconds=seconds, **sim))
+
+
+def test_shipped_scenes_are_the_three_experiments():
+    assert set(EXPECTED) <= set(available_scenes())
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+@pytest.mark.parametrize("copies", [1, 64])
+def test_scene_builds_with_declared_counts(name, copies, device):
+    scene = load_scene(name)
+    nb, nj, nm, nd, ns, ni, nh, no = EXPECTED[name]
+    assert (len(scene.bodies), len(scene.joints), len(scene.muscles), len(scene.drives), len(scene.sensors)) == (
+        nb, nj, nm, nd, ns,
+    )  # fmt: skip
+    assert (scene.n_inputs, scene.controller.hidden, scene.n_outputs) == (ni, nh, no)
+    a = Animat(scene, copies=copies, device=device)
+    w = a.world
+    assert w.physics.body_count == nb * copies
+    assert w.physics.hinges_per_copy == nj
+    assert w.muscles.muscle_count == nm * copies
+    assert w.drives.drive_count == nd * copies
+    assert a.eye_count == ns * copies
+    per_copy = sum(len(g.faces) for g in a.geometry().bodies)
+    assert w.tris.tri_count == per_copy * copies
+    assert a.shape.genome_size == nh * (ni + nh + no + 1) + no
+
+
+def test_fish_is_neutrally_buoyant_with_muscles_relaxed(device):
+    a = Animat(load_scene("plate_fish"), device=device)
+    w = a.world
+    x0 = w.com_positions()[0].copy()
+    w.simulate(10.0, 0.01)  # commands stay at 0.5: every pair at its natural length
+    assert np.linalg.norm(w.com_positions()[0] - x0, axis=1).max() < 1e-3
+
+
+def _eye_world(a, k):
+    q = a.world.state.body_q.numpy()[a.scene.body_index(a.scene.sensors[k].body)].astype(np.float64)
+    s = a.scene.sensors[k]
+    d = np.asarray(s.direction) / np.linalg.norm(s.direction)
+    return q[:3] + rotate(q[3:], np.asarray(s.point)), rotate(q[3:], d), rotate(q[3:], np.array([0.0, 0.0, 1.0]))
+
+
+def test_eye_looking_at_the_light_reads_zero(device):
+    scene = load_scene("plate_fish")
+    left = scene.sensors[0]
+    light = np.asarray(left.point) + 2.0 * np.asarray(left.direction) / np.linalg.norm(left.direction)
+    a = Animat(dataclasses.replace(scene, light=tuple(light)), device=device)
+    a.eval_eyes(a.world.state.body_q)
+    angles = a.eye_angle.numpy()
+    assert abs(angles[0]) < 1e-6
+    assert angles[1] > 0.5  # the right eye looks 60 degrees away from the left one
+
+
+def test_eyes_read_opposite_signs_and_match_numpy_when_rotated(device, rng):
+    scene = load_scene("plate_fish")
+    a = Animat(dataclasses.replace(scene, light=(1.0, 0.4, 0.0)), device=device)
+    a.eval_eyes(a.world.state.body_q)
+    straight = a.eye_angle.numpy().copy()
+    a2 = Animat(dataclasses.replace(scene, light=(1.0, 0.0, 0.0)), device=device)
+    a2.eval_eyes(a2.world.state.body_q)
+    ahead = a2.eye_angle.numpy()
+    assert ahead[0] == pytest.approx(-ahead[1], abs=1e-6) and ahead[0] < 0 < ahead[1]  # symmetric, light ahead
+    assert straight[0] > ahead[0] and straight[1] > ahead[1]  # light to the left: both turn toward +
+    for _ in range(3):  # rotate the whole animat about a random axis through the origin
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        ang = rng.uniform(-math.pi, math.pi)
+        qr = np.r_[math.sin(ang / 2) * axis, math.cos(ang / 2)]
+        q = a.world.state.body_q.numpy().astype(np.float64)
+        for b in range(q.shape[0]):
+            q[b, :3] = rotate(qr, q[b, :3])
+            x, y, z, w = qr
+            bx, by, bz, bw = q[b, 3:]
+            q[b, 3:] = [w * bx + x * bw + y * bz - z * by, w * by - x * bz + y * bw + z * bx,
+                        w * bz + x * by - y * bx + z * bw, w * bw - x * bx - y * by - z * bz]  # fmt: skip
+        a.world.state.body_q.assign(q.astype(np.float32))
+        a.eval_eyes(a.world.state.body_q)
+        for k in range(2):
+            p, view, up = _eye_world(a, k)
+            to = np.array([1.0, 0.4, 0.0]) - p
+            expected = math.atan2(np.cross(view, to) @ up, view @ to)
+            d = np.linalg.norm(to)
+            assert a.eye_angle.numpy()[k] == pytest.approx(expected, abs=1e-5)  # float32 geometry
+            assert a.eye_intensity.numpy()[k] == pytest.approx(1 / (1 + (d / 0.5) ** 2), rel=1e-5)
+
+
+def _frog_leg_angles(a, commands, seconds=1.5):
+    """Final hinge angles and the largest |angle| reached on the way, rad."""
+    w = a.world
+    w.set_commands(commands)
+    peak = np.zeros(w.physics.hinges_per_copy)
+    for _ in range(round(seconds / a.scene.simulation.dt)):
+        w.step(a.scene.simulation.dt)
+        peak = np.maximum(peak, np.abs(w.hinge_angles()[0]))
+    return w.hinge_angles()[0].copy(), peak
+
+
+def test_frog_flexors_fold_the_leg_to_its_limits_and_extensors_stretch_it(device):
+    scene = load_scene("frog")
+    a = Animat(scene, device=device)
+    lower = np.radians([j.limits_deg[0] for j in scene.joints])
+    upper = np.radians([j.limits_deg[1] for j in scene.joints])
+    legs = [scene.joint_index(f"{j}_{s}") for s in "lr" for j in ("hip", "knee", "ankle")]
+    flex = np.zeros(9)
+    flex[[0, 2, 4]] = 1.0  # hip, knee and ankle flexors at full activation
+    q, peak = _frog_leg_angles(a, flex)
+    for j in legs:
+        name = scene.joints[j].name
+        assert q[j] > upper[j] - math.radians(5), f"{name} folded only to {math.degrees(q[j]):.0f} deg"
+        # held at the limit; the Gauss-Seidel limit lets a full-force fold overshoot by a few degrees on impact
+        assert q[j] < upper[j] + math.radians(1.0), f"{name} rests past its limit"
+        assert peak[j] < upper[j] + math.radians(8.0), f"{name} overshot to {math.degrees(peak[j]):.0f} deg"
+    ext = np.zeros(9)
+    ext[[1, 3, 5]] = 1.0
+    q2, _ = _frog_leg_angles(a, ext)
+    for j in legs:
+        assert q2[j] < math.radians(15), f"{scene.joints[j].name} did not stretch ({math.degrees(q2[j]):.0f} deg)"
+        assert q2[j] > lower[j] - math.radians(1.0)
+    # both legs move alike (mirror symmetry of the scene); the toes hang free here, so they are left out.
+    # 0.01 rad: float32 round-off is not mirror-symmetric and the full-force folds amplify it
+    np.testing.assert_allclose(q2[:3], q2[4:7], atol=1e-2)
+
+
+def test_replicated_copies_move_like_a_single_copy(device):
+    scene = load_scene("plate_fish")
+    one = Animat(scene, copies=1, device=device)
+    many = Animat(scene, copies=5, device=device)
+    cmds = np.linspace(0.1, 0.9, 15).reshape(5, 3)
+    many.world.set_commands(cmds)
+    traj_many = []
+    for _ in range(100):
+        many.world.step(scene.simulation.dt)
+    traj_many = many.world.state.body_q.numpy().reshape(5, 6, 7)
+    for c in range(5):
+        one = Animat(scene, copies=1, device=device)
+        one.world.set_commands(cmds[c : c + 1])
+        for _ in range(100):
+            one.world.step(scene.simulation.dt)
+        np.testing.assert_array_equal(one.world.state.body_q.numpy(), traj_many[c])
+
+
+# -- bad scene files -------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def fish_data():
+    from warp_animats.scene import scene_path
+
+    return tomllib.loads(scene_path("plate_fish").read_text())
+
+
+def _expect(data, *patterns, tmp_path):
+    path = tmp_path / "bad.toml"
+    with pytest.raises(SceneError) as err:
+        parse_scene(data, file=str(path))
+    msg = str(err.value)
+    assert str(path) in msg
+    for p in patterns:
+        assert p in msg, msg
+    return msg
+
+
+def test_missing_key(fish_data, tmp_path):
+    del fish_data["bodies"][2]["density"]
+    _expect(fish_data, "[[bodies]] 'plate3'", "field 'density'", "missing", tmp_path=tmp_path)
+
+
+def test_unknown_key(fish_data, tmp_path):
+    fish_data["joints"][0]["stifness"] = 1.0
+    _expect(fish_data, "[[joints]] 'j1'", "field 'stifness'", "not a known field", tmp_path=tmp_path)
+
+
+def test_wrong_type(fish_data, tmp_path):
+    fish_data["simulation"]["substeps"] = "eight"
+    _expect(fish_data, "[simulation]", "field 'substeps'", "integer", tmp_path=tmp_path)
+
+
+def test_reference_to_missing_body(fish_data, tmp_path):
+    fish_data["muscles"][0]["path"][1]["body"] = "plate9"
+    _expect(fish_data, "[[muscles]] 'pair_a_act'", "field 'body'", "plate9", "does not exist", tmp_path=tmp_path)
+
+
+@pytest.mark.parametrize("field, value", [("size", [0.04, 0.0, 0.03]), ("density", -1000.0)])
+def test_non_positive_size_or_density(fish_data, field, value, tmp_path):
+    fish_data["bodies"][1][field] = value
+    _expect(fish_data, "[[bodies]] 'plate2'", f"field '{field}'", "positive", tmp_path=tmp_path)
+
+
+def test_joint_limits_min_above_max(fish_data, tmp_path):
+    fish_data["joints"][3]["limits_deg"] = [30.0, -30.0]
+    _expect(fish_data, "[[joints]] 'j4'", "field 'limits_deg'", "above upper", tmp_path=tmp_path)
+
+
+def test_other_structural_errors(fish_data, tmp_path):
+    d = copy.deepcopy(fish_data)
+    d["controller"]["inputs"][0] = "nose.angle"
+    _expect(d, "[controller]", "field 'inputs'", "nose.angle", tmp_path=tmp_path)
+    d = copy.deepcopy(fish_data)
+    d["muscles"][0]["command"] = 7
+    _expect(d, "'pair_a_act'", "field 'command'", "not an output index", tmp_path=tmp_path)
+    d = copy.deepcopy(fish_data)
+    d["muscles"][0]["sigma"] = 1.5
+    _expect(d, "'pair_a_act'", "field 'sigma'", tmp_path=tmp_path)
+    d = copy.deepcopy(fish_data)
+    del d["joints"][4]
+    _expect(d, "'plate6'", "not connected", tmp_path=tmp_path)
+    d = copy.deepcopy(fish_data)
+    d["wrong_table"] = {}
+    _expect(d, "top level", "wrong_table", tmp_path=tmp_path)
+
+
+def test_unknown_scene_name_lists_the_shipped_ones():
+    with pytest.raises(SceneError, match="unknown scene 'salmon'.*plate_fish"):
+        load_scene("salmon")
+
+
+def test_invalid_toml_names_the_file(tmp_path):
+    p = tmp_path / "broken.toml"
+    p.write_text("[scene\nname = 'x'")
+    with pytest.raises(SceneError, match="broken.toml: not valid TOML"):
+        load_scene(p)
