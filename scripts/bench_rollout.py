@@ -5,7 +5,8 @@ animat, evaluates N random genomes (uniform in [-1, 1]) over a short episode (``
 and prints:
 
 * env-steps/s of the episode (physics steps of all copies / wall time of ``Evaluator.evaluate``), build time;
-* memory: growth of the process's resident set over build + episode, its peak (``ru_maxrss``), and on CUDA the
+* memory: growth of the process's resident set over build + episode, its peak so far (``ru_maxrss``; sizes run in
+  increasing order, so it is the peak of the largest N so far; workers report Linux ``VmHWM``), and on CUDA the
   memory pool's usage and high-water mark;
 * time per part, each timed alone over ``--part-steps`` calls on the same model (synchronised between parts):
   water kernels, muscles, network + sensors (once per control step, shown per physics step), integrator, and the
@@ -48,8 +49,7 @@ from warp_animats.rollout import Evaluator  # noqa: E402
 from warp_animats.scene import load_scene  # noqa: E402
 from warp_animats.water import eval_water  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _bench_mujoco  # noqa: E402
+_SCRIPTS = str(Path(__file__).resolve().parent)
 
 MIB = 1024.0 * 1024.0
 
@@ -59,9 +59,25 @@ MIB = 1024.0 * 1024.0
 
 
 def peak_rss() -> int:
-    """The process's peak resident set size so far, bytes (``ru_maxrss``)."""
+    """The process's peak resident set size so far, bytes (``resource.getrusage`` ``ru_maxrss``)."""
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return int(peak) if sys.platform == "darwin" else int(peak) * 1024  # bytes on macOS, KiB on Linux
+
+
+def image_peak_rss() -> int:
+    """Peak resident set size of this process image, bytes: Linux ``VmHWM`` (else :func:`peak_rss`).
+
+    For spawned workers: Linux carries ``ru_maxrss`` over fork and exec, so a worker's ``ru_maxrss`` is at least
+    the parent's size when it was started; ``VmHWM`` starts afresh with the new image.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return peak_rss()
 
 
 def current_rss() -> int | None:
@@ -222,7 +238,7 @@ def _worker(conn, scene_name: str, episode_seconds: float, device_name) -> None:
         if conn.recv() != "go":
             break
         res = ev.evaluate(genomes, seed=seed)
-        conn.send((res.env_steps, res.seconds, peak_rss()))
+        conn.send((res.env_steps, res.seconds, image_peak_rss()))
         del ev
         gc.collect()
     conn.close()
@@ -387,7 +403,7 @@ def main(argv=None) -> None:
     )
     parser.add_argument("--scene", default="plate_fish", help="scene name")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 256, 1024, 4096], help="population sizes N")
-    parser.add_argument("--device", default=None, help="Warp device (default: Warp's default device)")
+    parser.add_argument("--device", default=None, help="Warp device (None: Warp's default device)")
     parser.add_argument("--episode-seconds", type=float, default=1.0, help="episode length, s of simulated time")
     parser.add_argument(
         "--part-steps", type=int, default=40, help="physics steps per part timing (0: skip the per-part timing)"
@@ -397,7 +413,7 @@ def main(argv=None) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the random genomes")
     parser.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo comparison")
-    parser.add_argument("--mujoco-threads", type=int, default=None, help="MuJoCo rollout threads (default: every core)")
+    parser.add_argument("--mujoco-threads", type=int, default=None, help="MuJoCo rollout threads (None: every core)")
     parser.add_argument("--mujoco-chunk", type=int, default=512, help="MuJoCo rollouts per mujoco.rollout call")
     args = parser.parse_args(argv)
     if min(args.sizes) < 1 or args.episode_seconds <= 0 or args.processes < 1 or args.part_steps < 0:
@@ -450,6 +466,10 @@ def main(argv=None) -> None:
 
     mujoco_results = {}
     print()
+    if _SCRIPTS not in sys.path:
+        sys.path.insert(0, _SCRIPTS)
+    import _bench_mujoco  # here, not at the top: the spawned workers need no MuJoCo
+
     ok, why = _bench_mujoco.available()
     if args.no_mujoco:
         print("MuJoCo comparison skipped (--no-mujoco).")

@@ -152,12 +152,12 @@ def main(argv=None) -> None:
         type=int,
         nargs="+",
         default=None,
-        help="mesh resolutions (pieces along a box's longest side; default: the scene's mesh_segments)",
+        help="mesh resolutions: pieces along a box's longest side (None: the scene's mesh_segments)",
     )
     parser.add_argument("--steps", type=int, default=200, help="calls per timed block")
     parser.add_argument("--repeats", type=int, default=3, help="timed blocks per figure (the best is reported)")
     parser.add_argument("--warmup", type=int, default=5, help="untimed physics steps before timing")
-    parser.add_argument("--device", default=None, help="Warp device (default: Warp's default device)")
+    parser.add_argument("--device", default=None, help="Warp device (None: Warp's default device)")
     args = parser.parse_args(argv)
     if min(args.sizes) < 1 or args.steps < 1 or args.repeats < 1 or args.warmup < 1:
         parser.error("--sizes, --steps, --repeats and --warmup must be positive")

@@ -10,8 +10,8 @@ import textwrap
 import numpy as np
 import pytest
 import warp as wp
-
 from warp_animats.kernels import controller as controller_kernels
+
 from warp_animats.network import NetworkShape, RecurrentNetwork
 from warp_animats.rollout import Evaluator
 from warp_animats.scene import load_scene

@@ -1,0 +1,147 @@
+"""The main job: scripts/run_esp.py end to end, resume after SIGKILL, and clear errors (issue: the main job)."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = str(ROOT / "scripts" / "run_esp.py")
+# short and small: 3-4 generations of 4 x 2 networks, 0.5 s episodes
+SMALL = ["--subpop-size", "4", "--trials", "2", "--stagnation", "2", "--episode-seconds", "0.5", "--workers", "1"]
+
+
+def run_script(*args, timeout=600, **kw):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.run([sys.executable, SCRIPT, *args], capture_output=True, text=True, timeout=timeout, env=env,
+                          cwd=kw.get("cwd", ROOT))  # fmt: skip
+
+
+def read_log(folder):
+    with open(folder / "log.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.slow
+def test_end_to_end_run_writes_a_complete_results_folder(tmp_path):
+    out = tmp_path / "run"
+    res = run_script("--generations", "3", "--out", str(out), "--quiet", *SMALL)
+    assert res.returncode == 0, res.stderr
+    assert "best fitness" in res.stdout and str(out) in res.stdout
+    rows = read_log(out)
+    assert [int(r["generation"]) for r in rows] == [1, 2, 3]
+    best_so_far = [float(r["best_so_far"]) for r in rows]
+    assert all(b <= a for a, b in zip(best_so_far, best_so_far[1:]))  # minimised: never gets worse
+    assert [int(r["evaluations"]) for r in rows] == [8, 16, 24]
+    for name in ("config.json", "scene.toml", "best.npz", "summary.json", "best_rollout.usdc", "fitness.png",
+                 "joint_angles.png", "snapshots.png", "commands.png", "checkpoint.npz"):  # fmt: skip
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["generations"] == 3 and summary["evaluations"] == 24
+    assert summary["best_fitness"] == pytest.approx(best_so_far[-1])
+    assert summary["best_fitness_rerun"] == pytest.approx(summary["best_fitness"], rel=1e-6)
+    assert summary["env_steps_per_second"] > 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["run"]["subpop_size"] == 4 and "warp" in config["versions"]
+    # the saved network re-simulates into a USD stage
+    exp = subprocess.run([sys.executable, str(ROOT / "scripts" / "export_usd.py"), str(out), "--out",
+                          str(tmp_path / "again.usda")], capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert exp.returncode == 0, exp.stderr
+    assert (tmp_path / "again.usda").read_text().startswith("#usda")
+    exp2 = subprocess.run([sys.executable, str(ROOT / "scripts" / "export_usd.py"), str(out), "--out",
+                           str(tmp_path / "again.usda")], capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert exp2.returncode == 2 and "already exists" in exp2.stderr
+
+
+def _strip_seconds(rows):
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+@pytest.mark.slow
+def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
+    gens = ["--generations", "4", "--no-usd", "--quiet", *SMALL]
+    full = tmp_path / "full"
+    assert run_script(*gens, "--out", str(full)).returncode == 0
+    killed = tmp_path / "killed"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, SCRIPT, *gens, "--out", str(killed)], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.time() + 300
+    while time.time() < deadline:  # kill as soon as generation 2 is checkpointed
+        if (killed / "log.csv").exists() and len(read_log(killed)) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = len(read_log(killed))
+    assert 2 <= done < 4, f"killed too late ({done} generations done)"
+    res = run_script("--resume", str(killed), "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert _strip_seconds(read_log(killed)) == _strip_seconds(read_log(full))
+    with np.load(killed / "best.npz") as a, np.load(full / "best.npz") as b:
+        np.testing.assert_array_equal(a["genome"], b["genome"])
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--scene", "salmon"], "unknown scene 'salmon'"),
+        (["--generations", "-3"], "--generations: must be a positive integer"),
+        (["--episode-seconds", "0"], "--episode-seconds"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args, message, tmp_path):
+    res = run_script(*args, "--out", str(tmp_path / "x"))
+    assert res.returncode == 2
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip() and "CUDA" not in ln]
+    assert len(lines) == 1 and message in lines[0], res.stderr
+    assert "Traceback" not in res.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_unwritable_out_exits_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    res = run_script("--out", str(blocker / "sub"), "--generations", "1")
+    assert res.returncode == 2 and "not writable" in res.stderr and "Traceback" not in res.stderr
+    assert blocker.read_text() == "not a folder"
+
+
+def test_existing_results_are_never_overwritten(tmp_path):
+    out = tmp_path / "old"
+    out.mkdir()
+    (out / "log.csv").write_text("precious")
+    res = run_script("--out", str(out), "--generations", "1")
+    assert res.returncode == 2 and "already exists" in res.stderr
+    assert (out / "log.csv").read_text() == "precious"
+
+
+def test_resume_of_a_folder_that_is_not_a_run(tmp_path):
+    res = run_script("--resume", str(tmp_path))
+    assert res.returncode == 2 and "not a run folder" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_resume_of_a_corrupted_checkpoint(tmp_path):
+    out = tmp_path / "run"
+    assert run_script("--generations", "1", "--out", str(out), "--no-usd", "--quiet", *SMALL).returncode == 0
+    good = (out / "checkpoint.npz").read_bytes()
+    (out / "checkpoint.npz").write_bytes(good[: len(good) // 2])
+    log_before = (out / "log.csv").read_text()
+    res = run_script("--resume", str(out))
+    assert res.returncode == 2 and "corrupted" in res.stderr and "Traceback" not in res.stderr
+    assert (out / "log.csv").read_text() == log_before  # nothing already computed is lost
+
+
+def test_help_explains_every_option():
+    res = run_script("--help")
+    assert res.returncode == 0
+    for opt in ("--scene", "--generations", "--subpop-size", "--trials", "--hidden", "--stagnation", "--seed",
+                "--device", "--out", "--resume", "--episode-seconds", "--no-usd", "--quiet"):  # fmt: skip
+        assert opt in res.stdout

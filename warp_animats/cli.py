@@ -1,0 +1,156 @@
+"""Command line of ``scripts/run_esp.py``: evolve a swimmer end to end, resumable, with progress and results."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from datetime import datetime
+from pathlib import Path
+
+from .scene import SceneError, available_scenes, load_scene
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0.0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2 (argparse's default also prints the usage block)
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="run_esp.py",
+        description="Evolve the controller of a swimming animat with ESP (Enforced Sub-Populations) over batched "
+        "Warp rollouts. With no arguments: the muscle-driven plate fish with the paper's settings.",
+    )
+    p.add_argument("--scene", default="plate_fish",
+                   help=f"scene name from scenes/ ({', '.join(available_scenes())}) or a path to a scene .toml "
+                   "(default: plate_fish)")  # fmt: skip
+    p.add_argument("--generations", type=_positive_int, help="generations to evolve (default: the scene's)")
+    p.add_argument("--subpop-size", type=_positive_int, help="neurons per subpopulation (default: the scene's)")
+    p.add_argument("--trials", type=_positive_int, help="networks each neuron takes part in per generation "
+                   "(default: the scene's)")  # fmt: skip
+    p.add_argument("--hidden", type=_positive_int, help="hidden units, one subpopulation each (default: the scene's)")
+    p.add_argument(
+        "--stagnation",
+        type=_positive_int,
+        help="generations without improvement before delta coding (default: the scene's)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the evolution (default: 0)")
+    p.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda:0 (default: CUDA if present)")
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help="evaluation processes on the CPU (default: 2 on a CPU with 2+ cores, 1 on CUDA)",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="results folder, must be new or empty (default: runs/<scene>-<timestamp>)",
+    )
+    p.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="FOLDER",
+        help="continue the run in FOLDER from its last checkpoint (other options are ignored)",
+    )
+    p.add_argument(
+        "--episode-seconds", type=_positive_float, default=None, help="episode length in seconds (default: the scene's)"
+    )
+    p.add_argument(
+        "--adapt-size",
+        action="store_true",
+        help="let ESP remove or add hidden units after repeated stagnation (lesion test)",
+    )
+    p.add_argument("--no-usd", action="store_true", help="do not export the best rollout as USD")
+    p.add_argument("--quiet", action="store_true", help="no progress bar; only the final summary line")
+    return p
+
+
+def _fail(message: str) -> int:
+    print(f"run_esp.py: error: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    import warp as wp
+
+    wp.config.quiet = True
+    from .run import Run, RunConfig, RunError, prepare_folder
+
+    try:
+        if args.resume is not None:
+            folder = args.resume
+            run = Run(folder, progress=not args.quiet)
+        else:
+            scene = load_scene(args.scene)
+            device = args.device if args.device is not None else str(wp.get_device())
+            try:
+                dev = wp.get_device(device)
+            except Exception:
+                return _fail(f"--device {device!r} is not available (devices: "
+                             f"{', '.join(str(d) for d in wp.get_devices())})")  # fmt: skip
+            workers = args.workers
+            if workers is None:
+                workers = 1 if dev.is_cuda else max(1, min(2, os.cpu_count() or 1))
+            evo = scene.evolution
+            cfg = RunConfig(
+                scene=args.scene,
+                generations=args.generations or evo.generations,
+                subpop_size=args.subpop_size or evo.subpop_size,
+                trials=args.trials or evo.trials,
+                hidden=args.hidden or scene.controller.hidden,
+                stagnation=args.stagnation or evo.stagnation,
+                seed=args.seed,
+                device=str(dev),
+                episode_seconds=args.episode_seconds or scene.simulation.episode_seconds,
+                workers=workers,
+                usd=not args.no_usd,
+                adapt_size=args.adapt_size,
+            )
+            stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+            folder = args.out if args.out is not None else Path("runs") / f"{scene.name}-{stamp}"
+            prepare_folder(cfg, folder)
+            run = Run(folder, progress=not args.quiet)
+    except (SceneError, RunError) as e:
+        return _fail(str(e))
+
+    try:
+        run.evolve()
+    except KeyboardInterrupt:
+        done = len(run.rows)
+        print(f"\ninterrupted: {done} generation(s) are saved in {run.folder}; continue with:\n"
+              f"  python scripts/run_esp.py --resume {run.folder}", file=sys.stderr)  # fmt: skip
+        return 130
+    summary = run.finish()
+    print(
+        f"{summary['scene']}: best fitness {summary['best_fitness']:.2f} after {summary['generations']} generations "
+        f"({summary['evaluations']} evaluations, {summary['wall_seconds']:.0f} s, "
+        f"{summary['env_steps_per_second']:.3g} env-steps/s); final distance to the light "
+        f"{summary['final_distance_to_light']:.3f} m ({100 * summary['final_distance_fraction']:.0f} % of the start). "
+        f"Results: {run.folder}"
+    )
+    return 0

@@ -1,0 +1,123 @@
+"""Evaluating a population in several processes, one model per process (Warp's CPU kernels run on one core).
+
+Copies never interact, so splitting a batch over processes gives the same fitness bit for bit as one process.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .network import NetworkShape
+from .rollout import Evaluator, RolloutResult
+
+
+def _worker(conn, scene, capacity: int, device: str | None):
+    import warp as wp
+
+    wp.config.quiet = True
+    try:
+        ev = Evaluator(scene, capacity=capacity, device=device)
+        conn.send(("ready", ev.build_seconds))
+    except Exception as e:  # report, do not hang the parent
+        conn.send(("error", f"{type(e).__name__}: {e}"))
+        return
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            return
+        genomes, shape, seed = msg
+        try:
+            res = ev.evaluate(genomes, seed=seed, shape=NetworkShape(*shape))
+            conn.send(("ok", res.fitness, res.failed, res.final_distance, res.env_steps))
+        except Exception as e:
+            conn.send(("error", f"{type(e).__name__}: {e}"))
+
+
+@dataclass
+class _Handle:
+    process: mp.Process
+    conn: object
+    capacity: int
+
+
+class ParallelEvaluator:
+    """Splits each batch over ``workers`` processes; same interface as :meth:`Evaluator.evaluate` (no recording).
+
+    Args:
+        scene: The scene (sent to each worker).
+        capacity: Largest batch.
+        workers: Number of processes (>= 2; use :class:`Evaluator` for one).
+        device: Warp device of the workers.
+    """
+
+    def __init__(self, scene, *, capacity: int, workers: int, device: str | None = None):
+        if workers < 2:
+            raise ValueError(f"workers must be >= 2 for a ParallelEvaluator, got {workers}")
+        t0 = time.perf_counter()
+        ctx = mp.get_context("spawn")
+        share = [capacity // workers + (1 if k < capacity % workers else 0) for k in range(workers)]
+        self.handles: list[_Handle] = []
+        for cap in share:
+            if cap == 0:
+                continue
+            parent, child = ctx.Pipe()
+            p = ctx.Process(target=_worker, args=(child, scene, cap, device), daemon=True)
+            p.start()
+            self.handles.append(_Handle(p, parent, cap))
+        for h in self.handles:
+            status, detail = h.conn.recv()
+            if status != "ready":
+                self.close()
+                raise RuntimeError(f"evaluation worker failed to start: {detail}")
+        self.capacity = capacity
+        self.build_seconds = time.perf_counter() - t0
+
+    def evaluate(self, genomes: np.ndarray, *, seed: int = 0, shape: NetworkShape | None = None) -> RolloutResult:
+        """Evaluates ``genomes`` [N, G] (N <= capacity), each worker a contiguous share."""
+        t0 = time.perf_counter()
+        g = np.asarray(genomes, dtype=np.float64)
+        n = g.shape[0]
+        if shape is None:
+            raise ValueError("shape is required: the network shape of the genomes")
+        if not 1 <= n <= self.capacity:
+            raise ValueError(f"genomes holds {n} networks; this evaluator takes 1 to {self.capacity}")
+        bounds, start, used = [], 0, []
+        for h in self.handles:
+            stop = min(n, start + h.capacity)
+            if stop > start:
+                h.conn.send((g[start:stop], (shape.n_inputs, shape.n_hidden, shape.n_outputs), seed))
+                used.append(h)
+                bounds.append((start, stop))
+            start = stop
+        fitness, failed, final = np.empty(n), np.zeros(n, bool), np.empty(n)
+        steps = 0
+        for h, (a, b) in zip(used, bounds):
+            msg = h.conn.recv()
+            if msg[0] != "ok":
+                raise RuntimeError(f"evaluation worker failed: {msg[1]}")
+            fitness[a:b], failed[a:b], final[a:b] = msg[1], msg[2], msg[3]
+            steps += msg[4]
+        return RolloutResult(fitness, failed, final, None, steps, time.perf_counter() - t0)
+
+    def close(self) -> None:
+        """Stops the workers."""
+        for h in self.handles:
+            try:
+                h.conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+        for h in self.handles:
+            h.process.join(timeout=5)
+            if h.process.is_alive():
+                h.process.terminate()
+        self.handles = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

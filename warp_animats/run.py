@@ -1,0 +1,366 @@
+"""An evolution run: ESP over batched rollouts, with a results folder, atomic checkpoints and exact resume.
+
+The results folder holds ``config.json`` (every setting, package and library versions), ``scene.toml`` (the scene as
+run), ``log.csv`` (one row per generation), ``checkpoint.npz`` (ESP state with its RNG, best network, log; rewritten
+atomically after every generation) and, at the end, ``best.npz``, ``summary.json``, the figures and the USD stage
+of the best rollout.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import os
+import platform
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .esp import ESP, ESPConfig, ESPState
+from .network import NetworkShape
+from .scene import Scene, parse_scene, scene_path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+LOG_FIELDS = ("generation", "evaluations", "best", "mean", "worst", "best_so_far", "delta_coding", "failed",
+              "n_hidden", "size_change", "seconds")  # fmt: skip
+CHECKPOINT = "checkpoint.npz"
+
+
+class RunError(Exception):
+    """A problem with the user's request or a results folder (reported as one line, exit status 2)."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Every setting of a run (written to ``config.json``).
+
+    Attributes:
+        scene: Scene name or path, as given.
+        generations: Generations to evolve.
+        subpop_size: Neurons per subpopulation.
+        trials: Networks each neuron takes part in per generation.
+        hidden: Hidden units (subpopulations).
+        stagnation: Generations without improvement before delta coding.
+        seed: Seed of ESP's random stream.
+        device: Warp device ("cpu", "cuda:0", ...).
+        episode_seconds: Episode length, s.
+        workers: Evaluation processes.
+        usd: Whether to export the best rollout as USD.
+        adapt_size: ESP's lesion-based change of the number of hidden units.
+    """
+
+    scene: str
+    generations: int
+    subpop_size: int
+    trials: int
+    hidden: int
+    stagnation: int
+    seed: int
+    device: str
+    episode_seconds: float
+    workers: int
+    usd: bool = True
+    adapt_size: bool = False
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def versions() -> dict:
+    """Versions of what produced a result."""
+    import warp as wp
+
+    return {
+        "warp_animats": __version__,
+        "warp": wp.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+    }
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Writes ``data`` to a temporary file beside ``path``, then renames it over ``path``."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def esp_config(cfg: RunConfig, scene: Scene) -> ESPConfig:
+    """The ESP configuration of a run: the paper's operators with the run's sizes; fitness is minimised."""
+    return ESPConfig(
+        n_inputs=scene.n_inputs,
+        n_hidden=cfg.hidden,
+        n_outputs=scene.n_outputs,
+        subpop_size=cfg.subpop_size,
+        trials=cfg.trials,
+        stagnation=cfg.stagnation,
+        minimize=True,
+        max_generations=cfg.generations,
+        adapt_size=cfg.adapt_size,
+    )
+
+
+def scene_with_episode(scene: Scene, seconds: float) -> Scene:
+    return dataclasses.replace(scene, simulation=dataclasses.replace(scene.simulation, episode_seconds=seconds))
+
+
+def load_run_scene(folder: Path, cfg: RunConfig) -> Scene:
+    """The scene as it was run (the copy in the results folder), with the run's episode length."""
+    text = (folder / "scene.toml").read_text()
+    scene = parse_scene(tomllib.loads(text), file=str(folder / "scene.toml"))
+    return scene_with_episode(scene, cfg.episode_seconds)
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# checkpoint
+
+
+def save_checkpoint(folder: Path, state: ESPState, rows: list[dict], totals: dict) -> None:
+    arrays, esp_meta = state.to_arrays()
+    meta = json.dumps({"format": 1, "esp": esp_meta, "rows": rows, "totals": totals})
+    buf = io.BytesIO()
+    np.savez(buf, meta=np.array(meta), **{f"esp.{k}": v for k, v in arrays.items()})
+    atomic_write_bytes(folder / CHECKPOINT, buf.getvalue())
+
+
+def load_checkpoint(folder: Path) -> tuple[ESPState, list[dict], dict]:
+    path = folder / CHECKPOINT
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            arrays = {k[4:]: data[k] for k in data.files if k.startswith("esp.")}
+        if meta.get("format") != 1:
+            raise ValueError(f"unknown checkpoint format {meta.get('format')!r}")
+        state = ESPState.from_arrays(arrays, meta["esp"])
+        return state, list(meta["rows"]), dict(meta["totals"])
+    except FileNotFoundError:
+        raise RunError(f"{folder} has no {CHECKPOINT}: it is not a run folder (or the run never finished a "
+                       "generation)") from None  # fmt: skip
+    except Exception as e:
+        raise RunError(f"{path} is corrupted and cannot be resumed ({type(e).__name__}: {e})") from None
+
+
+def write_log(folder: Path, rows: list[dict]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=LOG_FIELDS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r[k] for k in LOG_FIELDS})
+    atomic_write_text(folder / "log.csv", buf.getvalue())
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# the run
+
+
+def prepare_folder(cfg: RunConfig, out: Path) -> Path:
+    """Creates the results folder of a new run and writes ``config.json`` and ``scene.toml``."""
+    src = scene_path(cfg.scene)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise RunError(f"--out {out} already exists and is not empty: choose a new folder (results are never "
+                       "overwritten) or --resume it")  # fmt: skip
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise RunError(f"--out {out} is not writable ({e.strerror or e})") from None
+    import warp as wp
+
+    config = {"run": cfg.to_dict(), "versions": versions(), "scene_file": str(src),
+              "device_name": str(wp.get_device(cfg.device))}  # fmt: skip
+    atomic_write_text(out / "config.json", json.dumps(config, indent=2))
+    atomic_write_text(out / "scene.toml", src.read_text())
+    return out
+
+
+def read_config(folder: Path) -> RunConfig:
+    """The settings of an existing run folder."""
+    path = folder / "config.json"
+    if not folder.is_dir():
+        raise RunError(f"--resume {folder}: no such folder")
+    try:
+        data = json.loads(path.read_text())
+        return RunConfig(**data["run"])
+    except FileNotFoundError:
+        raise RunError(f"--resume {folder}: not a run folder (no config.json)") from None
+    except Exception as e:
+        raise RunError(f"{path} is corrupted ({type(e).__name__}: {e})") from None
+
+
+class Run:
+    """Runs (or resumes) the evolution in a results folder.
+
+    Args:
+        folder: The results folder (prepared by :func:`prepare_folder`, or an existing run to resume).
+        progress: Show a progress bar.
+    """
+
+    def __init__(self, folder: Path, *, progress: bool = True):
+        self.folder = Path(folder)
+        self.cfg = read_config(self.folder)
+        self.scene = load_run_scene(self.folder, self.cfg)
+        self.esp = ESP(esp_config(self.cfg, self.scene))
+        self.progress = progress
+        if (self.folder / CHECKPOINT).exists():
+            self.state, self.rows, self.totals = load_checkpoint(self.folder)
+            write_log(self.folder, self.rows)  # drops rows a killed run wrote after its last checkpoint
+        else:
+            self.state = self.esp.init(self.cfg.seed)
+            self.rows, self.totals = [], {"env_steps": 0, "sim_seconds": 0.0, "wall_seconds": 0.0, "failed": 0}
+
+    def _evaluator(self):
+        capacity = self.esp.config.networks_per_generation
+        if self.cfg.workers > 1:
+            from .parallel import ParallelEvaluator
+
+            return ParallelEvaluator(self.scene, capacity=capacity, workers=self.cfg.workers, device=self.cfg.device)
+        from .rollout import Evaluator
+
+        return Evaluator(self.scene, capacity=capacity, device=self.cfg.device)
+
+    def evolve(self) -> None:
+        """Evolves until the configured number of generations; checkpoints after every generation."""
+        done = len(self.rows)
+        if done >= self.cfg.generations:
+            return
+        from tqdm import tqdm
+
+        ev = self._evaluator()
+        bar = tqdm(total=self.cfg.generations, initial=done, disable=not self.progress, unit="gen",
+                   desc=self.scene.name, dynamic_ncols=True)  # fmt: skip
+        try:
+            t_gen = time.perf_counter()
+            while len(self.rows) < self.cfg.generations:
+                genomes, state = self.esp.ask(self.state)
+                res = ev.evaluate(genomes, seed=self.cfg.seed, shape=state.shape)
+                state, info = self.esp.tell(state, res.fitness)
+                self.state = state
+                self.totals["env_steps"] += int(res.env_steps)
+                self.totals["sim_seconds"] += float(res.seconds)
+                self.totals["failed"] += int(res.failed_count)
+                if info.kind != "generation":
+                    continue  # a lesion round of size adaptation: its evaluations count, it is no generation
+                now = time.perf_counter()
+                seconds = now - t_gen
+                t_gen = now
+                self.totals["wall_seconds"] += seconds
+                self.rows.append(
+                    {
+                        "generation": info.generation,
+                        "evaluations": info.evaluations,
+                        "best": info.best,
+                        "mean": info.mean,
+                        "worst": info.worst,
+                        "best_so_far": info.best_so_far,
+                        "delta_coding": int(info.delta_coding),
+                        "failed": int(res.failed_count),
+                        "n_hidden": info.n_hidden,
+                        "size_change": info.size_change or "",
+                        "seconds": round(seconds, 3),
+                    }
+                )
+                save_checkpoint(self.folder, self.state, self.rows, self.totals)
+                write_log(self.folder, self.rows)
+                rate = self.totals["env_steps"] / max(self.totals["sim_seconds"], 1e-9)
+                bar.set_postfix(best=f"{info.best:.1f}", mean=f"{info.mean:.1f}", sofar=f"{info.best_so_far:.1f}",
+                                evals_s=f"{len(genomes) / max(res.seconds, 1e-9):.0f}", steps_s=f"{rate:.3g}")  # fmt: skip
+                bar.update(1)
+        finally:
+            bar.close()
+            if hasattr(ev, "close"):
+                ev.close()
+
+    def finish(self, *, usd: bool | None = None) -> dict:
+        """Writes ``best.npz``, the figures, the USD of the best rollout and ``summary.json``; returns the summary."""
+        from .figures import write_figures
+        from .rollout import Evaluator
+
+        usd = self.cfg.usd if usd is None else usd
+        genome, fitness = self.esp.best(self.state)
+        shape = self.state.best_shape or self.state.shape
+        ev = Evaluator(self.scene, capacity=1, device=self.cfg.device)
+        res = ev.evaluate(genome[None, :], seed=self.cfg.seed, shape=shape, record=[0])
+        rec = res.recording
+        rec.meta.update({"generation": len(self.rows), "fitness": float(fitness)})
+        buf = io.BytesIO()
+        np.savez(
+            buf,
+            genome=genome,
+            shape=np.array([shape.n_inputs, shape.n_hidden, shape.n_outputs]),
+            fitness=np.array(fitness),
+            scene_name=np.array(self.scene.name),
+            scene_toml=np.array((self.folder / "scene.toml").read_text()),
+            config=np.array(json.dumps(self.cfg.to_dict())),
+        )
+        atomic_write_bytes(self.folder / "best.npz", buf.getvalue())
+        rec.save(self.folder / "best_rollout.npz")
+        write_figures(self.folder, ev.geometry, rec, log_rows=self.rows)
+        if usd:
+            from .usd_export import export_rollout
+
+            export_rollout(self.folder / "best_rollout.usdc", ev.geometry, rec,
+                           metadata={"run_folder": self.folder.name}, overwrite=True)  # fmt: skip
+        start = float(rec.distance[0, 0])
+        summary = {
+            "scene": self.scene.name,
+            "generations": len(self.rows),
+            "evaluations": int(self.state.evaluations),
+            "best_fitness": float(fitness),
+            "best_fitness_rerun": float(res.fitness[0]),
+            "start_distance_to_light": start,
+            "final_distance_to_light": float(res.final_distance[0]),
+            "final_distance_fraction": float(res.final_distance[0] / start),
+            "delta_codings": int(sum(r["delta_coding"] for r in self.rows)),
+            "failed_copies": int(self.totals["failed"]),
+            "wall_seconds": round(self.totals["wall_seconds"], 2),
+            "simulation_seconds": round(self.totals["sim_seconds"], 2),
+            "env_steps": int(self.totals["env_steps"]),
+            "env_steps_per_second": round(self.totals["env_steps"] / max(self.totals["sim_seconds"], 1e-9), 1),
+            "n_hidden": shape.n_hidden,
+        }
+        atomic_write_text(self.folder / "summary.json", json.dumps(summary, indent=2))
+        return summary
+
+
+def load_best(folder: Path) -> tuple[np.ndarray, NetworkShape, Scene, RunConfig, float]:
+    """The best network of a results folder, with its shape, the scene it was evolved on and the run's settings."""
+    folder = Path(folder)
+    path = folder / "best.npz"
+    if not path.is_file():
+        raise RunError(f"{folder} has no best.npz: not a finished run folder (run or --resume it first)")
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            genome = d["genome"].astype(np.float64)
+            shape = NetworkShape(*[int(v) for v in d["shape"]])
+            fitness = float(d["fitness"])
+            scene_text = str(d["scene_toml"])
+            cfg = RunConfig(**json.loads(str(d["config"])))
+    except Exception as e:
+        raise RunError(f"{path} is corrupted ({type(e).__name__}: {e})") from None
+    scene = parse_scene(tomllib.loads(scene_text), file=f"{path}:scene_toml")
+    scene = scene_with_episode(scene, cfg.episode_seconds)
+    if (shape.n_inputs, shape.n_outputs) != (scene.n_inputs, scene.n_outputs) or genome.shape != (shape.genome_size,):
+        raise RunError(f"{path}: the network ({shape.n_inputs}-{shape.n_hidden}-{shape.n_outputs}, {genome.size} "
+                       f"weights) does not fit scene '{scene.name}' ({scene.n_inputs} inputs, {scene.n_outputs} "
+                       "outputs)")  # fmt: skip
+    return genome, shape, scene, cfg, fitness
