@@ -1,6 +1,7 @@
 """The main job: scripts/run_esp.py end to end, resume after SIGKILL, and clear errors (issue: the main job)."""
 
 import csv
+import itertools
 import json
 import os
 import signal
@@ -20,8 +21,14 @@ SMALL = ["--subpop-size", "4", "--trials", "2", "--stagnation", "2", "--episode-
 
 def run_script(*args, timeout=600, **kw):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.run([sys.executable, SCRIPT, *args], capture_output=True, text=True, timeout=timeout, env=env,
-                          cwd=kw.get("cwd", ROOT))  # fmt: skip
+    return subprocess.run(
+        [sys.executable, SCRIPT, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        cwd=kw.get("cwd", ROOT),
+    )
 
 
 def read_log(folder):
@@ -38,10 +45,20 @@ def test_end_to_end_run_writes_a_complete_results_folder(tmp_path):
     rows = read_log(out)
     assert [int(r["generation"]) for r in rows] == [1, 2, 3]
     best_so_far = [float(r["best_so_far"]) for r in rows]
-    assert all(b <= a for a, b in zip(best_so_far, best_so_far[1:]))  # minimised: never gets worse
+    assert all(b <= a for a, b in itertools.pairwise(best_so_far))  # minimised: never gets worse
     assert [int(r["evaluations"]) for r in rows] == [8, 16, 24]
-    for name in ("config.json", "scene.toml", "best.npz", "summary.json", "best_rollout.usdc", "fitness.png",
-                 "joint_angles.png", "snapshots.png", "commands.png", "checkpoint.npz"):  # fmt: skip
+    for name in (
+        "config.json",
+        "scene.toml",
+        "best.npz",
+        "summary.json",
+        "best_rollout.usdc",
+        "fitness.png",
+        "joint_angles.png",
+        "snapshots.png",
+        "commands.png",
+        "checkpoint.npz",
+    ):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     summary = json.loads((out / "summary.json").read_text())
     assert summary["generations"] == 3 and summary["evaluations"] == 24
@@ -51,12 +68,20 @@ def test_end_to_end_run_writes_a_complete_results_folder(tmp_path):
     config = json.loads((out / "config.json").read_text())
     assert config["run"]["subpop_size"] == 4 and "warp" in config["versions"]
     # the saved network re-simulates into a USD stage
-    exp = subprocess.run([sys.executable, str(ROOT / "scripts" / "export_usd.py"), str(out), "--out",
-                          str(tmp_path / "again.usda")], capture_output=True, text=True, timeout=300)  # fmt: skip
+    exp = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "export_usd.py"), str(out), "--out", str(tmp_path / "again.usda")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert exp.returncode == 0, exp.stderr
     assert (tmp_path / "again.usda").read_text().startswith("#usda")
-    exp2 = subprocess.run([sys.executable, str(ROOT / "scripts" / "export_usd.py"), str(out), "--out",
-                           str(tmp_path / "again.usda")], capture_output=True, text=True, timeout=300)  # fmt: skip
+    exp2 = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "export_usd.py"), str(out), "--out", str(tmp_path / "again.usda")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert exp2.returncode == 2 and "already exists" in exp2.stderr
 
 
@@ -71,8 +96,13 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
     assert run_script(*gens, "--out", str(full)).returncode == 0
     killed = tmp_path / "killed"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, SCRIPT, *gens, "--out", str(killed)], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, SCRIPT, *gens, "--out", str(killed)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 300
     while time.time() < deadline:  # kill as soon as generation 2 is checkpointed
         if (killed / "log.csv").exists() and len(read_log(killed)) >= 2:
@@ -142,6 +172,19 @@ def test_resume_of_a_corrupted_checkpoint(tmp_path):
 def test_help_explains_every_option():
     res = run_script("--help")
     assert res.returncode == 0
-    for opt in ("--scene", "--generations", "--subpop-size", "--trials", "--hidden", "--stagnation", "--seed",
-                "--device", "--out", "--resume", "--episode-seconds", "--no-usd", "--quiet"):  # fmt: skip
+    for opt in (
+        "--scene",
+        "--generations",
+        "--subpop-size",
+        "--trials",
+        "--hidden",
+        "--stagnation",
+        "--seed",
+        "--device",
+        "--out",
+        "--resume",
+        "--episode-seconds",
+        "--no-usd",
+        "--quiet",
+    ):
         assert opt in res.stdout

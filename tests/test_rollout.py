@@ -37,8 +37,13 @@ def test_warp_network_matches_numpy_over_100_recurrent_steps(device, rng):
     for _ in range(100):
         x = rng.uniform(-1.0, 1.0, (n, shape.n_inputs))
         xw = wp.array(x.astype(np.float32), dtype=float, device=device)
-        wp.launch(controller_kernels.eval_network, dim=n, inputs=[g, xw, 9, 9, 3],
-                  outputs=[hidden, hidden_next, out], device=device)  # fmt: skip
+        wp.launch(
+            controller_kernels.eval_network,
+            dim=n,
+            inputs=[g, xw, 9, 9, 3],
+            outputs=[hidden, hidden_next, out],
+            device=device,
+        )
         z_ref = ref.step(x.astype(np.float32).astype(np.float64))
         z = out.numpy().reshape(n, 3)
         np.testing.assert_allclose(z, z_ref, rtol=1e-5, atol=1e-6)

@@ -40,8 +40,12 @@ def test_scene_builds_with_declared_counts(name, copies, device):
     scene = load_scene(name)
     nb, nj, nm, nd, ns, ni, nh, no = EXPECTED[name]
     assert (len(scene.bodies), len(scene.joints), len(scene.muscles), len(scene.drives), len(scene.sensors)) == (
-        nb, nj, nm, nd, ns,
-    )  # fmt: skip
+        nb,
+        nj,
+        nm,
+        nd,
+        ns,
+    )
     assert (scene.n_inputs, scene.controller.hidden, scene.n_outputs) == (ni, nh, no)
     a = Animat(scene, copies=copies, device=device)
     w = a.world
@@ -101,8 +105,12 @@ def test_eyes_read_opposite_signs_and_match_numpy_when_rotated(device, rng):
             q[b, :3] = rotate(qr, q[b, :3])
             x, y, z, w = qr
             bx, by, bz, bw = q[b, 3:]
-            q[b, 3:] = [w * bx + x * bw + y * bz - z * by, w * by - x * bz + y * bw + z * bx,
-                        w * bz + x * by - y * bx + z * bw, w * bw - x * bx - y * by - z * bz]  # fmt: skip
+            q[b, 3:] = [
+                w * bx + x * bw + y * bz - z * by,
+                w * by - x * bz + y * bw + z * bx,
+                w * bz + x * by - y * bx + z * bw,
+                w * bw - x * bx - y * by - z * bz,
+            ]
         a.world.state.body_q.assign(q.astype(np.float32))
         a.eval_eyes(a.world.state.body_q)
         for k in range(2):
@@ -240,12 +248,12 @@ def test_other_structural_errors(fish_data, tmp_path):
 
 
 def test_unknown_scene_name_lists_the_shipped_ones():
-    with pytest.raises(SceneError, match="unknown scene 'salmon'.*plate_fish"):
+    with pytest.raises(SceneError, match=r"unknown scene 'salmon'.*plate_fish"):
         load_scene("salmon")
 
 
 def test_invalid_toml_names_the_file(tmp_path):
     p = tmp_path / "broken.toml"
     p.write_text("[scene\nname = 'x'")
-    with pytest.raises(SceneError, match="broken.toml: not valid TOML"):
+    with pytest.raises(SceneError, match=r"broken\.toml: not valid TOML"):
         load_scene(p)

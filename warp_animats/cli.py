@@ -42,13 +42,17 @@ def build_parser() -> argparse.ArgumentParser:
         description="Evolve the controller of a swimming animat with ESP (Enforced Sub-Populations) over batched "
         "Warp rollouts. With no arguments: the muscle-driven plate fish with the paper's settings.",
     )
-    p.add_argument("--scene", default="plate_fish",
-                   help=f"scene name from scenes/ ({', '.join(available_scenes())}) or a path to a scene .toml "
-                   "(default: plate_fish)")  # fmt: skip
+    p.add_argument(
+        "--scene",
+        default="plate_fish",
+        help=f"scene name from scenes/ ({', '.join(available_scenes())}) or a path to a scene .toml "
+        "(default: plate_fish)",
+    )
     p.add_argument("--generations", type=_positive_int, help="generations to evolve (default: the scene's)")
     p.add_argument("--subpop-size", type=_positive_int, help="neurons per subpopulation (default: the scene's)")
-    p.add_argument("--trials", type=_positive_int, help="networks each neuron takes part in per generation "
-                   "(default: the scene's)")  # fmt: skip
+    p.add_argument(
+        "--trials", type=_positive_int, help="networks each neuron takes part in per generation (default: the scene's)"
+    )
     p.add_argument("--hidden", type=_positive_int, help="hidden units, one subpopulation each (default: the scene's)")
     p.add_argument(
         "--stagnation",
@@ -111,8 +115,9 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 dev = wp.get_device(device)
             except Exception:
-                return _fail(f"--device {device!r} is not available (devices: "
-                             f"{', '.join(str(d) for d in wp.get_devices())})")  # fmt: skip
+                return _fail(
+                    f"--device {device!r} is not available (devices: {', '.join(str(d) for d in wp.get_devices())})"
+                )
             workers = args.workers
             if workers is None:
                 workers = 1 if dev.is_cuda else max(1, min(2, os.cpu_count() or 1))
@@ -142,8 +147,11 @@ def main(argv: list[str] | None = None) -> int:
         run.evolve()
     except KeyboardInterrupt:
         done = len(run.rows)
-        print(f"\ninterrupted: {done} generation(s) are saved in {run.folder}; continue with:\n"
-              f"  python scripts/run_esp.py --resume {run.folder}", file=sys.stderr)  # fmt: skip
+        print(
+            f"\ninterrupted: {done} generation(s) are saved in {run.folder}; continue with:\n"
+            f"  python scripts/run_esp.py --resume {run.folder}",
+            file=sys.stderr,
+        )
         return 130
     summary = run.finish()
     print(

@@ -31,8 +31,19 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-LOG_FIELDS = ("generation", "evaluations", "best", "mean", "worst", "best_so_far", "delta_coding", "failed",
-              "n_hidden", "size_change", "seconds")  # fmt: skip
+LOG_FIELDS = (
+    "generation",
+    "evaluations",
+    "best",
+    "mean",
+    "worst",
+    "best_so_far",
+    "delta_coding",
+    "failed",
+    "n_hidden",
+    "size_change",
+    "seconds",
+)
 CHECKPOINT = "checkpoint.npz"
 
 
@@ -152,8 +163,9 @@ def load_checkpoint(folder: Path) -> tuple[ESPState, list[dict], dict]:
         state = ESPState.from_arrays(arrays, meta["esp"])
         return state, list(meta["rows"]), dict(meta["totals"])
     except FileNotFoundError:
-        raise RunError(f"{folder} has no {CHECKPOINT}: it is not a run folder (or the run never finished a "
-                       "generation)") from None  # fmt: skip
+        raise RunError(
+            f"{folder} has no {CHECKPOINT}: it is not a run folder (or the run never finished a generation)"
+        ) from None
     except Exception as e:
         raise RunError(f"{path} is corrupted and cannot be resumed ({type(e).__name__}: {e})") from None
 
@@ -175,8 +187,10 @@ def prepare_folder(cfg: RunConfig, out: Path) -> Path:
     """Creates the results folder of a new run and writes ``config.json`` and ``scene.toml``."""
     src = scene_path(cfg.scene)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise RunError(f"--out {out} already exists and is not empty: choose a new folder (results are never "
-                       "overwritten) or --resume it")  # fmt: skip
+        raise RunError(
+            f"--out {out} already exists and is not empty: choose a new folder (results are never "
+            "overwritten) or --resume it"
+        )
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".write-test"
@@ -186,8 +200,12 @@ def prepare_folder(cfg: RunConfig, out: Path) -> Path:
         raise RunError(f"--out {out} is not writable ({e.strerror or e})") from None
     import warp as wp
 
-    config = {"run": cfg.to_dict(), "versions": versions(), "scene_file": str(src),
-              "device_name": str(wp.get_device(cfg.device))}  # fmt: skip
+    config = {
+        "run": cfg.to_dict(),
+        "versions": versions(),
+        "scene_file": str(src),
+        "device_name": str(wp.get_device(cfg.device)),
+    }
     atomic_write_text(out / "config.json", json.dumps(config, indent=2))
     atomic_write_text(out / "scene.toml", src.read_text())
     return out
@@ -246,8 +264,14 @@ class Run:
         from tqdm import tqdm
 
         ev = self._evaluator()
-        bar = tqdm(total=self.cfg.generations, initial=done, disable=not self.progress, unit="gen",
-                   desc=self.scene.name, dynamic_ncols=True)  # fmt: skip
+        bar = tqdm(
+            total=self.cfg.generations,
+            initial=done,
+            disable=not self.progress,
+            unit="gen",
+            desc=self.scene.name,
+            dynamic_ncols=True,
+        )
         try:
             t_gen = time.perf_counter()
             while len(self.rows) < self.cfg.generations:
@@ -282,8 +306,13 @@ class Run:
                 save_checkpoint(self.folder, self.state, self.rows, self.totals)
                 write_log(self.folder, self.rows)
                 rate = self.totals["env_steps"] / max(self.totals["sim_seconds"], 1e-9)
-                bar.set_postfix(best=f"{info.best:.1f}", mean=f"{info.mean:.1f}", sofar=f"{info.best_so_far:.1f}",
-                                evals_s=f"{len(genomes) / max(res.seconds, 1e-9):.0f}", steps_s=f"{rate:.3g}")  # fmt: skip
+                bar.set_postfix(
+                    best=f"{info.best:.1f}",
+                    mean=f"{info.mean:.1f}",
+                    sofar=f"{info.best_so_far:.1f}",
+                    evals_s=f"{len(genomes) / max(res.seconds, 1e-9):.0f}",
+                    steps_s=f"{rate:.3g}",
+                )
                 bar.update(1)
         finally:
             bar.close()
@@ -318,8 +347,13 @@ class Run:
         if usd:
             from .usd_export import export_rollout
 
-            export_rollout(self.folder / "best_rollout.usdc", ev.geometry, rec,
-                           metadata={"run_folder": self.folder.name}, overwrite=True)  # fmt: skip
+            export_rollout(
+                self.folder / "best_rollout.usdc",
+                ev.geometry,
+                rec,
+                metadata={"run_folder": self.folder.name},
+                overwrite=True,
+            )
         start = float(rec.distance[0, 0])
         summary = {
             "scene": self.scene.name,
@@ -360,7 +394,9 @@ def load_best(folder: Path) -> tuple[np.ndarray, NetworkShape, Scene, RunConfig,
     scene = parse_scene(tomllib.loads(scene_text), file=f"{path}:scene_toml")
     scene = scene_with_episode(scene, cfg.episode_seconds)
     if (shape.n_inputs, shape.n_outputs) != (scene.n_inputs, scene.n_outputs) or genome.shape != (shape.genome_size,):
-        raise RunError(f"{path}: the network ({shape.n_inputs}-{shape.n_hidden}-{shape.n_outputs}, {genome.size} "
-                       f"weights) does not fit scene '{scene.name}' ({scene.n_inputs} inputs, {scene.n_outputs} "
-                       "outputs)")  # fmt: skip
+        raise RunError(
+            f"{path}: the network ({shape.n_inputs}-{shape.n_hidden}-{shape.n_outputs}, {genome.size} "
+            f"weights) does not fit scene '{scene.name}' ({scene.n_inputs} inputs, {scene.n_outputs} "
+            "outputs)"
+        )
     return genome, shape, scene, cfg, fitness
