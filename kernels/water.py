@@ -253,10 +253,12 @@ def apply_water_wrench(
     rho: float,
     gravity: float,
     buoyancy_mode: int,
+    overwrite: int,
     # outputs
     body_f: wp.array(dtype=wp.spatial_vector),
 ):
-    """Per body: rotates the summed wrench to world, adds closed-form buoyancy where it applies, into ``body_f``."""
+    """Per body: rotates the summed wrench to world, adds closed-form buoyancy where it applies, into ``body_f``
+    (``overwrite``: stores instead of adding, which spares clearing ``body_f`` first)."""
     b = wp.tid()
     rot = wp.transform_get_rotation(body_q[b])
     w = body_wrench[b]
@@ -267,4 +269,7 @@ def apply_water_wrench(
         lever = wp.quat_rotate(rot, body_volume_centroid[b] - body_com[b])
         force = force + fb
         torque = torque + wp.cross(lever, fb)
-    wp.atomic_add(body_f, b, wp.spatial_vector(torque, force))
+    if overwrite != 0:
+        body_f[b] = wp.spatial_vector(torque, force)
+    else:
+        wp.atomic_add(body_f, b, wp.spatial_vector(torque, force))

@@ -139,3 +139,13 @@ def test_hinge_holds_together_and_respects_limits(device):
         worst_angle = max(worst_angle, abs(world.hinge_angles()[0, 0]))
     assert worst_gap < 1e-3  # hinge point error under a violent limit impact, 2 % of the plate length
     assert worst_angle < 1.0 + 0.05
+
+
+def test_importing_the_package_prints_no_banner_or_deprecation_notice():
+    import subprocess
+    import sys
+
+    code = "import warp_animats.sim, warp_animats.rollout, warp_animats.cli"
+    out = subprocess.run([sys.executable, "-W", "default", "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "Deprecat" not in out.stderr and "Warp 1." not in out.stdout + out.stderr

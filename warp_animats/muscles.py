@@ -241,11 +241,16 @@ def eval_muscles(
     body_com: wp.array,
     command: wp.array,
     body_f: wp.array,
-) -> None:
-    """Adds every muscle's pull to ``body_f`` and records lengths, velocities and tensions."""
+    *,
+    record: bool = False,
+) -> list | None:
+    """Adds every muscle's pull to ``body_f`` and records lengths, velocities and tensions.
+
+    With ``record`` the launch is returned as a ``wp.Launch`` (not run) for replay with ``.launch()``.
+    """
     if muscles.muscle_count == 0:
-        return
-    wp.launch(
+        return [] if record else None
+    launch = wp.launch(
         muscle_kernels.eval_muscles,
         dim=muscles.muscle_count,
         inputs=[
@@ -268,7 +273,9 @@ def eval_muscles(
         ],
         outputs=[muscles.muscle_length, muscles.muscle_velocity, muscles.muscle_force, body_f],
         device=body_f.device,
+        record_cmd=record,
     )
+    return [launch] if record else None
 
 
 @dataclass(frozen=True)

@@ -23,10 +23,11 @@ import warp as wp
 from .animat import Animat
 from .kernels import controller as controller_kernels
 from .kernels import rollout as rollout_kernels
-from .muscles import eval_drive_targets
+from .muscles import eval_drive_targets, eval_muscles
 from .network import NetworkShape
 from .recording import AnimatGeometry, Recording
 from .scene import Scene
+from .water import eval_water
 from .world import eval_hinge_angles
 
 
@@ -91,6 +92,10 @@ class Evaluator:
         self.max_distance = float(max_distance)
         self.use_graph = self.device.is_cuda if use_graph is None else bool(use_graph and self.device.is_cuda)
         self._graph = None
+        self._graph_warm = False
+        self._physics_launches = None
+        if self.world.water is None:
+            raise ValueError(f"scene '{scene.name}' has no water: the rollout needs it (it also clears body_f)")
         n, d = self.capacity, self.device
         w = self.world
         self._rest_q = wp.clone(w.state.body_q)
@@ -142,16 +147,34 @@ class Evaluator:
         )
         eval_drive_targets(w.drives, w.command, w.physics.hinge_target)
 
-    def _physics(self):
+    def _record_physics(self) -> list:
+        """The launches of one physics step for each parity (state A -> B and B -> A), recorded once.
+
+        Replaying ``wp.Launch`` objects skips the packing of ~20 arguments per launch, most of a CPU step at small
+        N. The water kernel stores into ``body_f`` (no clearing launch), the muscles add to it, then the step.
+        """
         w = self.world
         dt = self.scene.simulation.dt
-        start_state = w.state
-        for _ in range(self.scene.simulation.substeps):
-            w.step(dt)
-        if not self._even:  # keep the launch sequence of every control step identical (CUDA graph replay)
-            wp.copy(start_state.body_q, w.state.body_q)
-            wp.copy(start_state.body_qd, w.state.body_qd)
-            w.state, w._next = start_state, w.state
+        com = w.physics.model.body_com
+        out = []
+        for s_in, s_out in ((w.state, w._next), (w._next, w.state)):
+            seq = eval_water(w.water, w.tris, s_in.body_q, s_in.body_qd, com, s_in.body_f, overwrite=True, record=True)
+            seq += eval_muscles(w.muscles, s_in.body_q, s_in.body_qd, com, w.command, s_in.body_f, record=True)
+            seq += w.physics.record_step(s_in, s_out, dt)
+            out.append(seq)
+        return out
+
+    def _physics(self):
+        w = self.world
+        if self._physics_launches is None:
+            self._physics_launches = self._record_physics()
+        a, b = w.state, w._next
+        for k in range(self.scene.simulation.substeps):
+            for launch in self._physics_launches[k % 2]:
+                launch.launch()
+        if not self._even:  # the result is in the other buffer: copy it back, so every control step starts in A
+            wp.copy(a.body_q, b.body_q)
+            wp.copy(a.body_qd, b.body_qd)
 
     def _track(self, accumulate: bool):
         w = self.world
@@ -197,6 +220,11 @@ class Evaluator:
     def _run_control_step(self):
         if not self.use_graph:
             self._control_step()
+            return
+        if self._graph is None and not self._graph_warm:
+            # run once eagerly first: every kernel module is then loaded, which a capture cannot do
+            self._control_step()
+            self._graph_warm = True
             return
         if self._graph is None:
             with wp.ScopedCapture(device=self.device) as capture:

@@ -31,7 +31,7 @@ Angular damping is zero: the water does the damping. Gravity acts on every body 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -169,7 +169,6 @@ class PhysicsModel:
     hinge_lambda: wp.array
     hinge_limit_lower: np.ndarray
     hinge_limit_upper: np.ndarray
-    _integrator: object = field(default=None, repr=False)
 
     @property
     def device(self):
@@ -187,37 +186,65 @@ class PhysicsModel:
 
     def step(self, state_in, state_out, dt: float) -> None:
         """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the forces in ``state_in.body_f``."""
-        if self._integrator is None:
-            self._integrator = wp.sim.Integrator()
-        self._integrator.integrate_bodies(self.model, state_in, state_out, dt, 0.0)
-        if self.hinges_per_copy == 0:
-            return
+        for launch in self.record_step(state_in, state_out, dt):
+            launch.launch()
+
+    def record_step(self, state_in, state_out, dt: float) -> list:
+        """The launches of one step from ``state_in`` to ``state_out``, as ``wp.Launch`` objects to replay."""
         m = self.model
-        wp.launch(
-            articulation_kernels.solve_hinges,
-            dim=self.copies,
-            inputs=[
-                state_in.body_q,
-                m.body_com,
-                m.body_inv_mass,
-                m.body_inv_inertia,
-                self.hinge_parent,
-                self.hinge_child,
-                self.hinge_X_p,
-                self.hinge_X_c,
-                self.hinge_axis,
-                self.hinge_lower,
-                self.hinge_upper,
-                self.hinge_stiffness,
-                self.hinge_target,
-                self.hinges_per_copy,
-                self.bodies_per_copy,
-                self.config.iterations,
-                float(dt),
-            ],
-            outputs=[self.hinge_lambda, state_out.body_q, state_out.body_qd],
-            device=self.device,
+        launches = [
+            wp.launch(
+                wp.sim.integrator.integrate_bodies,
+                dim=m.body_count,
+                inputs=[
+                    state_in.body_q,
+                    state_in.body_qd,
+                    state_in.body_f,
+                    m.body_com,
+                    m.body_mass,
+                    m.body_inertia,
+                    m.body_inv_mass,
+                    m.body_inv_inertia,
+                    m.gravity,
+                    0.0,
+                    float(dt),
+                ],
+                outputs=[state_out.body_q, state_out.body_qd],
+                device=self.device,
+                record_cmd=True,
+            )
+        ]
+        if self.hinges_per_copy == 0:
+            return launches
+        launches.append(
+            wp.launch(
+                articulation_kernels.solve_hinges,
+                dim=self.copies,
+                inputs=[
+                    state_in.body_q,
+                    m.body_com,
+                    m.body_inv_mass,
+                    m.body_inv_inertia,
+                    self.hinge_parent,
+                    self.hinge_child,
+                    self.hinge_X_p,
+                    self.hinge_X_c,
+                    self.hinge_axis,
+                    self.hinge_lower,
+                    self.hinge_upper,
+                    self.hinge_stiffness,
+                    self.hinge_target,
+                    self.hinges_per_copy,
+                    self.bodies_per_copy,
+                    self.config.iterations,
+                    float(dt),
+                ],
+                outputs=[self.hinge_lambda, state_out.body_q, state_out.body_qd],
+                device=self.device,
+                record_cmd=True,
+            )
         )
+        return launches
 
 
 def _one_copy_builder(bodies: list[BodyDef], hinges: list[HingeDef]):

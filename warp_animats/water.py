@@ -159,7 +159,9 @@ def eval_water(
     body_f: wp.array,
     *,
     pressure: str = "auto",
-) -> None:
+    overwrite: bool = False,
+    record: bool = False,
+) -> list | None:
     """Adds drag and buoyancy of every triangle to ``body_f`` (torque about the centre of mass, force; world).
 
     Args:
@@ -172,9 +174,14 @@ def eval_water(
         pressure: ``"auto"``: per-triangle pressure only for bodies that reach the surface, the identical closed
             form ``rho V g`` through the centroid of volume for the others (the fast path); ``"triangles"``:
             per-triangle pressure for every body (the reference the tests compare the fast path with).
+        overwrite: Store the water wrench into ``body_f`` instead of adding it (no need to clear it first).
+        record: Return the three launches as ``wp.Launch`` objects, not run, for replay with ``.launch()``.
+
+    Returns:
+        The recorded launches when ``record``, else None.
     """
     if tris.tri_count == 0:
-        return
+        return [] if record else None
     if pressure not in _PRESSURE_MODES:
         raise ValueError(f"pressure must be one of {sorted(_PRESSURE_MODES)}, got {pressure!r}")
     mode = _PRESSURE_MODES[pressure] if water.buoyancy else 0
@@ -182,63 +189,75 @@ def eval_water(
     up = wp.vec3(0.0, 0.0, 1.0)
     has_surface = int(water.surface_height is not None)
     surface = float(water.surface_height) if water.surface_height is not None else 0.0
-    wp.launch(
-        water_kernels.eval_water_bodies,
-        dim=tris.body_count,
-        inputs=[
-            body_q,
-            body_qd,
-            body_com,
-            tris.body_radius,
-            up,
-            wp.vec3(*[float(c) for c in water.current]),
-            surface,
-            has_surface,
-            mode,
-        ],
-        outputs=[tris.body_omega_b, tris.body_vel_b, tris.body_up_b, tris.body_depth, tris.body_wrench],
-        device=device,
+    launches = []
+    launches.append(
+        wp.launch(
+            water_kernels.eval_water_bodies,
+            dim=tris.body_count,
+            inputs=[
+                body_q,
+                body_qd,
+                body_com,
+                tris.body_radius,
+                up,
+                wp.vec3(*[float(c) for c in water.current]),
+                surface,
+                has_surface,
+                mode,
+            ],
+            outputs=[tris.body_omega_b, tris.body_vel_b, tris.body_up_b, tris.body_depth, tris.body_wrench],
+            device=device,
+            record_cmd=record,
+        )
     )
-    wp.launch(
-        water_kernels.eval_water_triangles,
-        dim=tris.tri_count,
-        inputs=[
-            body_com,
-            tris.body_omega_b,
-            tris.body_vel_b,
-            tris.body_up_b,
-            tris.body_depth,
-            tris.tri_body,
-            tris.tri_vertex,
-            tris.tri_centroid,
-            tris.tri_normal,
-            tris.tri_area,
-            float(water.density),
-            float(water.gravity),
-            float(water.drag_coefficient),
-            float(water.linear_drag),
-            float(water.skin_friction),
-            has_surface,
-            mode,
-        ],
-        outputs=[tris.body_wrench],
-        device=device,
+    launches.append(
+        wp.launch(
+            water_kernels.eval_water_triangles,
+            dim=tris.tri_count,
+            inputs=[
+                body_com,
+                tris.body_omega_b,
+                tris.body_vel_b,
+                tris.body_up_b,
+                tris.body_depth,
+                tris.tri_body,
+                tris.tri_vertex,
+                tris.tri_centroid,
+                tris.tri_normal,
+                tris.tri_area,
+                float(water.density),
+                float(water.gravity),
+                float(water.drag_coefficient),
+                float(water.linear_drag),
+                float(water.skin_friction),
+                has_surface,
+                mode,
+            ],
+            outputs=[tris.body_wrench],
+            device=device,
+            record_cmd=record,
+        )
     )
-    wp.launch(
-        water_kernels.apply_water_wrench,
-        dim=tris.body_count,
-        inputs=[
-            body_q,
-            body_com,
-            tris.body_volume,
-            tris.body_volume_centroid,
-            tris.body_depth,
-            tris.body_wrench,
-            up,
-            float(water.density),
-            float(water.gravity),
-            mode,
-        ],
-        outputs=[body_f],
-        device=device,
+    launches.append(
+        wp.launch(
+            water_kernels.apply_water_wrench,
+            dim=tris.body_count,
+            inputs=[
+                body_q,
+                body_com,
+                tris.body_volume,
+                tris.body_volume_centroid,
+                tris.body_depth,
+                tris.body_wrench,
+                up,
+                float(water.density),
+                float(water.gravity),
+                mode,
+                int(overwrite),
+            ],
+            outputs=[body_f],
+            device=device,
+            record_cmd=record,
+        )
     )
+    return launches if record else None
