@@ -12,6 +12,8 @@ Poses are handled at the centre of mass: ``x = p + R com``.
 
 import warp as wp
 
+from .joints import hinge_angle_of
+
 
 @wp.func
 def com_of(X: wp.transform, com: wp.vec3):
@@ -29,19 +31,6 @@ def rotate_by(q: wp.quat, dphi: wp.vec3):
     """``q`` turned by the small rotation vector ``dphi`` (world frame), renormalised."""
     dq = wp.quat(dphi[0], dphi[1], dphi[2], 0.0) * q
     return wp.normalize(wp.quat(q[0] + 0.5 * dq[0], q[1] + 0.5 * dq[1], q[2] + 0.5 * dq[2], q[3] + 0.5 * dq[3]))
-
-
-@wp.func
-def hinge_angle_world(q_p: wp.quat, q_c: wp.quat, frame_p: wp.quat, frame_c: wp.quat, axis: wp.vec3):
-    """Signed hinge angle (rad) about ``axis`` (hinge frame) between the two bodies' hinge frames."""
-    q_rel = wp.quat_inverse(q_p * frame_p) * (q_c * frame_c)
-    s = wp.dot(wp.vec3(q_rel[0], q_rel[1], q_rel[2]), axis)
-    a = 2.0 * wp.atan2(s, q_rel[3])
-    if a > wp.pi:
-        a = a - 2.0 * wp.pi
-    if a <= -wp.pi:
-        a = a + 2.0 * wp.pi
-    return a
 
 
 @wp.kernel
@@ -131,7 +120,7 @@ def solve_hinges(
             ap = wp.quat_rotate(qp * fp, axis)
             w = wp.dot(ap, Ip * ap) + wp.dot(ap, Ic * ap)
             if w > 0.0:
-                theta = hinge_angle_world(qp, qc, fp, fc, axis)
+                theta = hinge_angle_of(qp, qc, fp, fc, axis)
                 corr = float(0.0)
                 if theta < hinge_lower[j]:
                     corr = (hinge_lower[j] - theta) / w

@@ -4,6 +4,21 @@ import warp as wp
 
 
 @wp.func
+def hinge_angle_of(q_parent: wp.quat, q_child: wp.quat, frame_p: wp.quat, frame_c: wp.quat, axis: wp.vec3):
+    """Signed angle (rad, in (-pi, pi]) about ``axis`` (hinge frame) of the child's hinge frame relative to the
+    parent's, from the bodies' rotations and the rotations of the hinge frames in them."""
+    q_rel = wp.quat_inverse(q_parent * frame_p) * (q_child * frame_c)
+    s = wp.dot(wp.vec3(q_rel[0], q_rel[1], q_rel[2]), axis)
+    angle = 2.0 * wp.atan2(s, q_rel[3])
+    # the quaternion double cover
+    if angle > wp.pi:
+        angle = angle - 2.0 * wp.pi
+    if angle <= -wp.pi:
+        angle = angle + 2.0 * wp.pi
+    return angle
+
+
+@wp.func
 def hinge_angle(
     X_parent: wp.transform,
     X_child: wp.transform,
@@ -12,17 +27,13 @@ def hinge_angle(
     axis: wp.vec3,
 ):
     """Signed angle (rad) of the child's hinge frame relative to the parent's, about ``axis`` (hinge frame)."""
-    q_p = wp.transform_get_rotation(X_parent * X_p)
-    q_c = wp.transform_get_rotation(X_child * X_c)
-    q_rel = wp.quat_inverse(q_p) * q_c
-    s = wp.dot(wp.vec3(q_rel[0], q_rel[1], q_rel[2]), axis)
-    angle = 2.0 * wp.atan2(s, q_rel[3])
-    # the quaternion double cover: map to (-pi, pi]
-    if angle > wp.pi:
-        angle = angle - 2.0 * wp.pi
-    if angle <= -wp.pi:
-        angle = angle + 2.0 * wp.pi
-    return angle
+    return hinge_angle_of(
+        wp.transform_get_rotation(X_parent),
+        wp.transform_get_rotation(X_child),
+        wp.transform_get_rotation(X_p),
+        wp.transform_get_rotation(X_c),
+        axis,
+    )
 
 
 @wp.kernel
