@@ -64,7 +64,7 @@ def _check_positive(name: str, values) -> np.ndarray:
     return arr
 
 
-#: Default resolution of a box: segments along its longest side (the rotating-plate drag torque is then within 1 %
+#: Default resolution of a box: segments along its longest side (the rotating-plate drag torque is then within 2.1 %
 #: of the surface integral, see tests/test_water.py).
 DEFAULT_SEGMENTS = 8
 

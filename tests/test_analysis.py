@@ -1,0 +1,191 @@
+"""Rollout measures on synthetic recordings with known answers (sines of known amplitude, frequency and phase, a
+known displacement); no physics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from warp_animats import analysis
+from warp_animats.recording import AnimatGeometry, BodyGeometry, Recording
+
+DT = 0.02
+#: Half the 5-95 percentile range of a sine, as a fraction of its amplitude.
+SINE_PERCENTILE = math.sin(0.45 * math.pi)
+
+
+def make_geometry(*, bodies=3, hinges=("j1", "j2"), limits_deg=None, start=(0.0, 0.0, 0.0), light=(1.0, 0.0, 0.0)):
+    names = tuple(hinges)
+    if limits_deg is None:
+        limits_deg = [(-60.0, 60.0)] * len(names)
+    empty = BodyGeometry("b", np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
+    return AnimatGeometry(
+        scene="synthetic",
+        bodies=tuple(BodyGeometry(f"plate{i + 1}", empty.vertices, empty.faces) for i in range(bodies)),
+        hinge_names=names,
+        muscles=(),
+        eyes=(),
+        light=tuple(light),
+        start=tuple(start),
+        surface_height=None,
+        hinge_limits=np.radians(np.asarray(limits_deg, dtype=np.float64).reshape(-1, 2)),
+        command_names=(),
+    )
+
+
+def make_recording(time, *, yaw=None, hinge=None, position=None, light=(1.0, 0.0, 0.0), bodies=3):
+    """One recorded copy: body yaw [T, B] (rad, about z), hinge angles [T, H] (rad), tracked point [T, 3]."""
+    t = np.asarray(time, dtype=np.float64)
+    n = t.shape[0]
+    yaw = np.zeros((n, bodies)) if yaw is None else np.asarray(yaw, dtype=np.float64)
+    hinge = np.zeros((n, 0)) if hinge is None else np.asarray(hinge, dtype=np.float64)
+    position = np.zeros((n, 3)) if position is None else np.asarray(position, dtype=np.float64)
+    body_q = np.zeros((n, 1, yaw.shape[1], 7))
+    body_q[..., 5] = np.sin(0.5 * yaw)[:, None, :]
+    body_q[..., 6] = np.cos(0.5 * yaw)[:, None, :]
+    distance = np.linalg.norm(np.asarray(light)[None, :] - position, axis=1)
+    return Recording(
+        copies=np.array([0]),
+        time=t,
+        body_q=body_q,
+        hinge_q=hinge[:, None, :],
+        command=np.zeros((n, 1, 1)),
+        muscle_length=np.zeros((n, 1, 0)),
+        muscle_force=np.zeros((n, 1, 0)),
+        sensors=np.zeros((n, 1, 0)),
+        position=position[:, None, :],
+        distance=distance[:, None],
+        fitness=np.array([distance[1:].sum()]),
+    )
+
+
+def seconds(duration):
+    return np.arange(round(duration / DT) + 1) * DT
+
+
+def test_amplitude_and_frequency_of_a_sine():
+    t = seconds(10.0)
+    x = 0.3 * np.sin(2 * np.pi * 1.3 * t + 0.4) + 0.05 * t  # a drift the detrending removes
+    assert analysis.amplitude(t, x) == pytest.approx(0.3 * SINE_PERCENTILE, rel=0.02)
+    assert analysis.dominant_frequency(t, x) == pytest.approx(1.3, abs=0.02)
+    assert math.isnan(analysis.dominant_frequency(t, np.zeros_like(t)))
+
+
+def test_phase_lead():
+    t = seconds(8.0)
+    f = 1.5
+    a = np.sin(2 * np.pi * f * t + 0.7)
+    b = 2.0 * np.sin(2 * np.pi * f * t)
+    assert analysis.phase_lead(t, a, b, f) == pytest.approx(0.7, abs=0.03)
+    assert analysis.phase_lead(t, b, a, f) == pytest.approx(-0.7, abs=0.03)
+
+
+def test_swim_measures_of_a_known_displacement():
+    t = seconds(10.0)
+    x = -0.1 + 0.08 * t  # 0.8 m toward a light 1.1 m ahead
+    position = np.stack([x, np.zeros_like(t), np.zeros_like(t)], axis=1)
+    geometry = make_geometry(start=(-0.1, 0.0, 0.0))
+    m = analysis.swim_measures(geometry, make_recording(t, position=position))
+    assert m["start_distance"] == pytest.approx(1.1)
+    assert m["final_distance"] == pytest.approx(0.3)
+    assert m["final_fraction"] == pytest.approx(0.3 / 1.1)
+    assert m["mean_speed"] == pytest.approx(0.08)
+    assert m["progress_along_line"] == pytest.approx(0.8)
+    assert m["success"] is False
+    assert analysis.swim_measures(geometry, make_recording(t, position=position), success_fraction=0.3)["success"]
+    assert m["mean_distance"] == pytest.approx(np.mean(1.1 - 0.08 * t[1:]))
+
+
+def test_oscillation_measures_of_a_travelling_wave():
+    t = seconds(10.0)
+    f = 0.8
+    plate_amp = np.radians([10.0, 20.0, 30.0])
+    yaw = plate_amp[None, :] * np.sin(2 * np.pi * f * t[:, None] - np.arange(3)[None, :]) + 0.01 * t[:, None]
+    hinge_amp = np.radians([15.0, 25.0])
+    hinge = hinge_amp[None, :] * np.sin(2 * np.pi * f * t[:, None] - np.arange(2)[None, :])
+    hinge[t < 2.0] = np.radians(50.0)  # a start-up transient that must be left out
+    m = analysis.oscillation_measures(make_geometry(), make_recording(t, yaw=yaw, hinge=hinge))
+    assert m["plate_amplitude_deg"] == pytest.approx([10 * SINE_PERCENTILE, 20 * SINE_PERCENTILE, 30 * SINE_PERCENTILE], rel=0.03)
+    assert m["body_amplitude_deg"] == pytest.approx(20 * SINE_PERCENTILE, rel=0.03)
+    assert m["tail_amplitude_deg"] == pytest.approx(30 * SINE_PERCENTILE, rel=0.03)
+    assert m["hinge_amplitude_deg"] == pytest.approx([15 * SINE_PERCENTILE, 25 * SINE_PERCENTILE], rel=0.03)
+    assert m["frequency_hz"] == pytest.approx(f, abs=0.02)
+    assert m["heading_drift_deg_per_s"] == pytest.approx(math.degrees(0.01), abs=0.05)
+    assert m["window_s"] == pytest.approx(8.0)
+
+
+def test_plate_angles_are_measured_from_the_start_light_line():
+    t = seconds(3.0)
+    heading = math.atan2(1.0, 1.0)  # the light is 45 degrees to the left of +x
+    yaw = np.full((t.shape[0], 2), heading + 0.1)
+    yaw[:, 1] += 2 * np.pi * t / 3.0  # turns once: unwrapped, not folded back
+    g = make_geometry(bodies=2, hinges=(), light=(1.0, 1.0, 0.0))
+    psi = analysis.plate_angles(g, make_recording(t, yaw=yaw, bodies=2, light=(1.0, 1.0, 0.0)))
+    assert psi[:, 0] == pytest.approx(np.full(t.shape, 0.1), abs=1e-9)
+    assert psi[:, 1] == pytest.approx(0.1 + 2 * np.pi * t / 3.0, abs=1e-9)
+
+
+def frog_stroke(t, f, *, lag=0.5):
+    """Flexion angles (deg) of a 4-joint leg: folds to 80 % of the upper limits, stretches to 0 at once."""
+    hi = np.array([100.0, 150.0, 150.0, 90.0])
+    phase = 2 * np.pi * f * t[:, None] + np.array([lag, 0.0, -lag, -lag])[None, :]
+    shape = 0.5 * (1.0 - np.cos(phase))  # 0 (stretched) .. 1 (folded)
+    return 0.8 * hi[None, :] * shape
+
+
+def test_frog_measures_of_a_known_stroke():
+    t = seconds(10.0)
+    f = 1.25
+    theta = frog_stroke(t, f, lag=0.0)
+    theta[t < 2.0] = 5.0
+    x = 0.02 * t
+    position = np.stack([x, np.zeros_like(t), np.zeros_like(t)], axis=1)
+    limits = [(-10.0, 100.0), (-5.0, 150.0), (-5.0, 150.0), (-30.0, 90.0)]
+    g = make_geometry(bodies=1, hinges=analysis.FROG_LEG_JOINTS, limits_deg=limits)
+    m = analysis.frog_measures(g, make_recording(t, hinge=np.radians(theta), position=position, bodies=1))
+    for (lo, hi), name in zip(limits, analysis.FROG_LEG_JOINTS):
+        joint = m["joints"][name]
+        assert joint["max_deg"] == pytest.approx(0.8 * hi, rel=1e-3)
+        assert joint["min_deg"] == pytest.approx(0.0, abs=1e-2)
+        assert joint["range_fraction"] == pytest.approx(0.8 * hi / (hi - lo), rel=1e-3)
+        assert joint["fold_fraction"] == pytest.approx(0.8, rel=1e-3)
+    assert m["stroke_frequency_hz"] == pytest.approx(f, abs=0.02)
+    assert m["strokes"] == pytest.approx(f * 8.0, rel=0.02)
+    assert m["window_progress"] == pytest.approx(0.02 * 8.0)
+    assert m["distance_per_stroke"] == pytest.approx(0.02 / f, rel=0.02)
+    assert m["fold_share_of_motion"] == pytest.approx(0.5, abs=0.03)
+    assert m["fold_time_fraction"] + m["extend_time_fraction"] + m["hold_time_fraction"] == pytest.approx(1.0)
+    assert m["hip_lead_knee_deg"] == pytest.approx(0.0, abs=2.0)
+    assert m["alignment_deg"] == pytest.approx(0.0, abs=0.1)
+    assert m["alignment_per_stroke_deg"] < 1.0
+    assert m["fold_depth"] == pytest.approx(0.8, rel=1e-3)
+    # an aligned instant needs every joint near 0 together: with the joints out of phase it never comes
+    lagged = frog_stroke(t, f, lag=1.0)
+    m2 = analysis.frog_measures(g, make_recording(t, hinge=np.radians(lagged), position=position, bodies=1))
+    assert m2["alignment_deg"] > 20.0
+    assert m2["aligned_time_fraction"] < m["aligned_time_fraction"]
+    assert m2["hip_lead_knee_deg"] == pytest.approx(math.degrees(1.0), abs=2.0)
+
+
+def test_fold_and_extend_shares_of_a_fast_kick():
+    """A slow fold (75 % of the period) and a fast kick (25 %): the knee's derivative tells them apart."""
+    t = seconds(10.0)
+    period = 1.0
+    u = (t % period) / period
+    knee = np.where(u < 0.75, 120.0 * u / 0.75, 120.0 * (1.0 - u) / 0.25)
+    theta = np.stack([knee * 0.5, knee, knee, knee * 0.3], axis=1)
+    g = make_geometry(bodies=1, hinges=analysis.FROG_LEG_JOINTS, limits_deg=[(-10, 100), (-5, 150), (-5, 150), (-30, 90)])
+    m = analysis.frog_measures(g, make_recording(t, hinge=np.radians(theta), bodies=1))
+    assert m["fold_share_of_motion"] == pytest.approx(0.75, abs=0.03)
+    assert m["stroke_frequency_hz"] == pytest.approx(1.0, abs=0.02)
+
+
+def test_errors():
+    t = seconds(1.0)
+    g = make_geometry()
+    with pytest.raises(ValueError, match="nothing is left"):
+        analysis.oscillation_measures(g, make_recording(t, hinge=np.zeros((t.shape[0], 2))))
+    with pytest.raises(ValueError, match="no hinge 'hip_l'"):
+        analysis.frog_measures(g, make_recording(seconds(4.0), hinge=np.zeros((201, 2))), transient=1.0)
