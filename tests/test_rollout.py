@@ -174,3 +174,15 @@ def test_every_kernel_runs_bounds_checked_in_debug_mode(tmp_path):
     out = subprocess.run([sys.executable, "-c", DEBUG_SCRIPT], capture_output=True, text=True, env=env, timeout=900)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-4000:]
     assert "debug-ok" in out.stdout
+
+
+def test_two_processes_give_the_fitness_of_one(fish_eval, rng):
+    from warp_animats.parallel import ParallelEvaluator
+
+    genomes = rng.uniform(-1.0, 1.0, (5, fish_eval.shape.genome_size))
+    one = fish_eval.evaluate(genomes)
+    with ParallelEvaluator(fish_eval.scene, capacity=6, workers=2, device="cpu") as par:
+        two = par.evaluate(genomes, shape=fish_eval.shape)
+    np.testing.assert_array_equal(two.fitness, one.fitness)  # copies are independent: bit for bit
+    np.testing.assert_array_equal(two.final_distance, one.final_distance)
+    assert two.env_steps == one.env_steps
