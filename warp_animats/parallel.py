@@ -6,6 +6,7 @@ Copies never interact, so splitting a batch over processes gives the same fitnes
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import time
 from dataclasses import dataclass
 
@@ -15,10 +16,24 @@ from .network import NetworkShape
 from .rollout import Evaluator, RolloutResult
 
 
-def _worker(conn, scene, capacity: int, device: str | None):
+def _init_warp_silently():
+    """Initialises Warp with the native library's stderr muted: without a CUDA driver it prints a warning at
+    initialisation, which the parent process has shown once already."""
     import warp as wp
 
     wp.config.quiet = True
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _worker(conn, scene, capacity: int, device: str | None):
+    _init_warp_silently()
     try:
         ev = Evaluator(scene, capacity=capacity, device=device)
         conn.send(("ready", ev.build_seconds))
