@@ -5,13 +5,23 @@ strokes. Computed from numpy containers only (:class:`~warp_animats.recording.Re
 Conventions shared by every measure:
 
 * Time ``t_k`` (s) are the recording's samples, ``k = 0..T-1``, one per control step, the first at ``t_0 = 0``.
-* The **steady window** is ``t_k >= t_0 + transient`` (default :data:`TRANSIENT_SECONDS` = 2 s): the start-up
-  transient, when the animat accelerates from rest, is left out of every oscillation and stroke measure.
-* **Detrending** subtracts the least-squares line ``a + b t`` of a signal over the steady window, so a steady turn
+* The **steady window** is ``t_k >= t_0 + transient`` (default :data:`TRANSIENT_SECONDS` = 0.5 s): the start-up
+  transient, when the animat accelerates from rest, is left out of every oscillation and stroke measure. It is
+  short because the evolved fish undulate at several Hz from the first control steps on and the best of them
+  reach the light within about 3 s.
+* The **swimming phase** is the steady window up to the arrival at the light: up to the first sample with
+  ``D(t) <= arrival_fraction * D(t_0)`` (default :data:`ARRIVAL_FRACTION` = :data:`SUCCESS_FRACTION`), or the end
+  of the episode if the animat never gets that close; it lasts at least :data:`MIN_WINDOW_SECONDS` (1 s, or to
+  the end). A fish that has reached the light stops swimming and holds a pose or circles; that is no undulation.
+* **Detrending** subtracts the least-squares line ``a + b t`` of a signal over its window, so a steady turn
   (a heading that drifts) or a slowly drifting joint offset does not count as oscillation.
-* The **amplitude** of a signal is half its 5-95 percentile range after detrending,
+* The **amplitude** of a signal over a window is half its 5-95 percentile range after detrending,
   ``A = (P95(x~) - P5(x~)) / 2``. It ignores the odd spike, and for a sine ``A0 sin(2 pi f t)`` it gives
-  ``A0 sin(0.45 pi) = 0.988 A0``.
+  ``A0 sin(0.45 pi) = 0.988 A0``. The **segmented amplitude** splits the window into ``n = max(1, floor(W / S))``
+  equal consecutive segments of at least ``S = max(1 s, 3 / f)`` (:data:`SEGMENT_SECONDS`,
+  :data:`SEGMENT_CYCLES`; ``f`` the dominant frequency), takes the amplitude of each (each detrended) and averages
+  them: a change of posture or heading between segments (a switch of gait, a turn) is not counted as oscillation,
+  and every segment holds at least three cycles (a sine of 1.5 Hz or more in 1 s segments comes out within 3 %).
 * The **dominant frequency** of one or more signals is the peak of their averaged power spectrum:
   each signal is detrended, multiplied by a Hann window and zero-padded to at least 16 times its length,
   ``P(f) = mean_j |FFT(w x~_j)(f)|^2``; the peak is searched above ``1 / window`` (at least one full cycle in the
@@ -19,12 +29,13 @@ Conventions shared by every measure:
 * **Angles** are radians inside the recording; the measures report degrees (keys ending in ``_deg``).
 
 The plate angles are the paper's Fig. 13 quantity: the heading of each plate's x axis in the horizontal plane,
-measured from the line from the start (``geometry.start``) to the light (``geometry.light``), wrapped to
-``(-pi, pi]`` and unwrapped over time.
+measured from the line from the start (``geometry.start``) to the light (``geometry.light``), continuous over time
+(see :func:`plate_angles`).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -32,15 +43,27 @@ import numpy as np
 from .recording import AnimatGeometry, Recording
 
 #: Start-up transient left out of oscillation and stroke measures, s.
-TRANSIENT_SECONDS = 2.0
+TRANSIENT_SECONDS = 0.5
 #: A swim succeeds when the final distance to the light is below this fraction of the start distance.
 SUCCESS_FRACTION = 0.25
 #: The frog's left-leg joints, proximal to distal (the right leg mirrors them).
 FROG_LEG_JOINTS = ("hip_l", "knee_l", "ankle_l", "toe_l")
+#: The swimming phase ends when the distance to the light first falls to this fraction of the start distance.
+ARRIVAL_FRACTION = SUCCESS_FRACTION
+#: Shortest swimming phase, s.
+MIN_WINDOW_SECONDS = 1.0
+#: Shortest segment of the segmented amplitude, s.
+SEGMENT_SECONDS = 1.0
+#: Cycles of the dominant frequency a segment holds at least.
+SEGMENT_CYCLES = 3.0
 #: A leg counts as aligned (stretched) while every joint is within this angle of 0, deg.
 ALIGNED_DEG = 15.0
 #: A joint counts as moving (folding or extending) while its angular speed exceeds this, deg/s.
 MOVING_DEG_PER_S = 5.0
+#: A command counts as saturated within this margin of 0 or 1.
+SATURATION_MARGIN = 0.05
+#: The hip-knee phase is only defined when both joints sweep at least this range, deg.
+PHASE_MIN_RANGE_DEG = 5.0
 #: Zero padding of the spectra: the FFT length is at least this many times the signal length.
 FFT_PADDING = 16
 
@@ -57,6 +80,25 @@ def steady_mask(time: np.ndarray, transient: float = TRANSIENT_SECONDS) -> np.nd
         raise ValueError(
             f"the recording lasts {t[-1] - t[0]:.3g} s: nothing is left after a transient of {transient:.3g} s"
         )
+    return mask
+
+
+def swimming_mask(
+    time: np.ndarray,
+    distance: np.ndarray,
+    transient: float = TRANSIENT_SECONDS,
+    arrival_fraction: float = ARRIVAL_FRACTION,
+) -> np.ndarray:
+    """Samples of the swimming phase (module docstring), bool [T]: after the transient, up to the arrival."""
+    t = np.asarray(time, dtype=np.float64)
+    d = np.asarray(distance, dtype=np.float64)
+    steady = steady_mask(t, transient)
+    arrived = np.flatnonzero(d <= arrival_fraction * d[0])
+    t_end = float(t[arrived[0]]) if arrived.size else float(t[-1])
+    t_end = max(t_end, t[0] + transient + MIN_WINDOW_SECONDS)
+    mask = steady & (t <= t_end + 1e-9)
+    if mask.sum() < 2:
+        return steady
     return mask
 
 
@@ -77,6 +119,17 @@ def amplitude(time: np.ndarray, signal: np.ndarray) -> np.ndarray:
     return 0.5 * (hi - lo)
 
 
+def segmented_amplitude(time: np.ndarray, signal: np.ndarray, segment: float = SEGMENT_SECONDS) -> np.ndarray:
+    """Mean of :func:`amplitude` over ``max(1, floor(W / segment))`` equal consecutive segments of ``signal``."""
+    t = np.asarray(time, dtype=np.float64)
+    x = np.asarray(signal, dtype=np.float64)
+    dt = float(np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
+    n = max(1, int((t[-1] - t[0] + 0.5 * dt) // segment))
+    n = min(n, max(1, t.shape[0] // 4))
+    parts = np.array_split(np.arange(t.shape[0]), n)
+    return np.mean([amplitude(t[p], x[p]) for p in parts], axis=0)
+
+
 def power_spectrum(time: np.ndarray, signals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Averaged power spectrum of the detrended, Hann-windowed, zero-padded ``signals`` [T] or [T, K].
 
@@ -90,7 +143,7 @@ def power_spectrum(time: np.ndarray, signals: np.ndarray) -> tuple[np.ndarray, n
     x = detrend(t, x.reshape(x.shape[0], -1))
     n = x.shape[0]
     dt = float(np.median(np.diff(t)))
-    n_fft = 1 << int(math.ceil(math.log2(FFT_PADDING * n)))
+    n_fft = 1 << math.ceil(math.log2(FFT_PADDING * n))
     window = np.hanning(n)[:, None]
     spectrum = np.fft.rfft(window * x, n=n_fft, axis=0)
     power = np.mean(np.abs(spectrum) ** 2, axis=1)
@@ -145,6 +198,18 @@ def yaw_of_bodies(body_q: np.ndarray) -> np.ndarray:
     return np.arctan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
 
 
+def tilt_of_bodies(body_q: np.ndarray) -> np.ndarray:
+    """Angle (rad, in ``[0, pi/2]``) between each body's z axis and the vertical, ``arccos |z_b . e_z|``.
+
+    0 while a plate stands upright (its hinges about the vertical, its x axis horizontal); the plate angles of
+    :func:`plate_angles`, headings in the horizontal plane, describe the undulation only while it is small.
+    """
+    q = np.asarray(body_q, dtype=np.float64)[..., 3:]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    x, y = q[..., 0], q[..., 1]
+    return np.arccos(np.clip(np.abs(1.0 - 2.0 * (x * x + y * y)), 0.0, 1.0))
+
+
 def line_heading(geometry: AnimatGeometry) -> float:
     """Heading (rad) of the start-light line in the horizontal plane."""
     d = np.asarray(geometry.light, dtype=np.float64)[:2] - np.asarray(geometry.start, dtype=np.float64)[:2]
@@ -152,20 +217,27 @@ def line_heading(geometry: AnimatGeometry) -> float:
 
 
 def plate_angles(geometry: AnimatGeometry, recording: Recording, *, index: int = 0) -> np.ndarray:
-    """Each body's yaw against the start-light line (the paper's Fig. 13), rad [T, B], unwrapped over time.
+    """Each body's yaw against the start-light line (the paper's Fig. 13), rad [T, B], continuous over time.
 
-    ``psi_b(t) = unwrap(wrap(yaw_b(t) - heading(light - start)))`` with ``yaw_b`` from :func:`yaw_of_bodies`.
+    With ``yaw_b`` from :func:`yaw_of_bodies` and ``h`` the heading of the start-light line, the body's heading
+    ``c(t) = arg sum_b exp(i yaw_b(t))`` (the circular mean of the plates) is unwrapped over time, and each plate is
+    measured from it: ``psi_b = unwrap(wrap(c - h)) + wrap(yaw_b - c)`` with ``wrap`` onto ``[-pi, pi)``. Unwrapping
+    the slowly turning mean heading, rather than every plate on its own, stays right when a plate swings by more
+    than half a turn between two samples (a wide undulation at 20 Hz sampled at 50 Hz).
     """
     yaw = yaw_of_bodies(np.asarray(recording.body_q)[:, index]) - line_heading(geometry)
-    yaw = (yaw + np.pi) % (2.0 * np.pi) - np.pi
-    return np.unwrap(yaw, axis=0)
+    centre = np.angle(np.exp(1j * yaw).sum(axis=1))
+    relative = (yaw - centre[:, None] + np.pi) % (2.0 * np.pi) - np.pi
+    return np.unwrap(centre)[:, None] + relative
 
 
 def _hinge_index(geometry: AnimatGeometry, name: str) -> int:
     try:
         return list(geometry.hinge_names).index(name)
     except ValueError:
-        raise ValueError(f"the animat '{geometry.scene}' has no hinge {name!r} (hinges: {geometry.hinge_names})")
+        raise ValueError(
+            f"the animat '{geometry.scene}' has no hinge {name!r} (hinges: {geometry.hinge_names})"
+        ) from None
 
 
 # ----------------------------------------------------------------------------------------------------------------------
@@ -186,7 +258,9 @@ def swim_measures(
     * ``mean_distance``: mean of ``D(t_k)`` over ``k = 1..T-1``, which is the fitness (paper eq. 13) divided by
       the number of control steps (m);
     * ``success``: ``final_fraction < success_fraction`` (stated as ``success_fraction``);
-    * ``fitness``: the recorded fitness ``sum_k D(t_k)``.
+    * ``fitness``: the recorded fitness ``sum_k D(t_k)``;
+    * ``saturated_commands``: share of the commands (network outputs ``s`` in [0, 1]) after the transient that are
+      within :data:`SATURATION_MARGIN` of 0 or 1 (1: a bang-bang controller).
     """
     t = np.asarray(recording.time, dtype=np.float64)
     d = np.asarray(recording.distance, dtype=np.float64)[:, index]
@@ -196,6 +270,8 @@ def swim_measures(
     line = np.asarray(geometry.light, dtype=np.float64) - np.asarray(geometry.start, dtype=np.float64)
     unit = line / max(float(np.linalg.norm(line)), 1e-300)
     fraction = dt_ / d0 if d0 > 0 else math.nan
+    command = np.asarray(recording.command, dtype=np.float64)[:, index][steady_mask(t, TRANSIENT_SECONDS)]
+    saturated = np.mean((command < SATURATION_MARGIN) | (command > 1.0 - SATURATION_MARGIN)) if command.size else 0.0
     return {
         "start_distance": d0,
         "final_distance": dt_,
@@ -208,34 +284,58 @@ def swim_measures(
         "success_fraction": float(success_fraction),
         "fitness": float(np.asarray(recording.fitness)[index]),
         "duration": duration,
+        "saturated_commands": float(saturated),
     }
 
 
 def oscillation_measures(
-    geometry: AnimatGeometry, recording: Recording, *, index: int = 0, transient: float = TRANSIENT_SECONDS
+    geometry: AnimatGeometry,
+    recording: Recording,
+    *,
+    index: int = 0,
+    transient: float = TRANSIENT_SECONDS,
+    arrival_fraction: float = ARRIVAL_FRACTION,
 ) -> dict:
-    """How much the body oscillates in the steady window, and how fast.
+    """How much the body oscillates while it swims, and how fast.
 
-    * ``plate_amplitude_deg`` [B]: amplitude (module docstring) of each body's angle against the start-light line
+    Over the swimming phase (module docstring; ``swim_window_s`` long, ``arrived`` whether it ended at the light):
+
+    * ``plate_amplitude_deg`` [B]: segmented amplitude of each body's angle against the start-light line
       (:func:`plate_angles`); ``body_amplitude_deg``: their mean over the bodies (the claim's "body oscillation");
       ``tail_amplitude_deg``: the last body's;
-    * ``hinge_amplitude_deg`` [H]: amplitude of each hinge angle; ``hinge_amplitude_mean_deg``: their mean;
-    * ``frequency_hz``: dominant frequency of the hinge angles (averaged spectrum), NaN without hinges;
-    * ``heading_drift_deg_per_s``: slope of the mean plate angle (a steady turn, removed by the detrending).
+    * ``hinge_amplitude_deg`` [H]: segmented amplitude of each hinge angle; ``hinge_amplitude_mean_deg``: their mean;
+    * ``frequency_hz``: dominant frequency of the hinge angles (averaged spectrum; of the plate angles for an
+      animat without hinges); ``segment_s``: the segment length used;
+    * ``heading_drift_deg_per_s``: slope of the mean plate angle (a steady turn, removed by the detrending);
+    * ``tilt_max_deg`` / ``tilt_mean_deg``: largest and mean tilt of the plates' z axes from the vertical
+      (:func:`tilt_of_bodies`): how far the fish leaves the horizontal plane in which the plate angles are measured
+      (the hinge angles do not depend on it).
+
+    For comparison, over the whole steady window with one detrending (no segments, arrival not cut off):
+    ``plate_amplitude_whole_deg``, ``body_amplitude_whole_deg``, ``hinge_amplitude_whole_mean_deg``.
     """
     t_all = np.asarray(recording.time, dtype=np.float64)
-    mask = steady_mask(t_all, transient)
+    d = np.asarray(recording.distance, dtype=np.float64)[:, index]
+    steady = steady_mask(t_all, transient)
+    mask = swimming_mask(t_all, d, transient, arrival_fraction)
     t = t_all[mask]
-    yaw = plate_angles(geometry, recording, index=index)[mask]
-    hinge = np.asarray(recording.hinge_q, dtype=np.float64)[:, index][mask]
-    plate_amp = np.degrees(amplitude(t, yaw))
+    yaw_all = plate_angles(geometry, recording, index=index)
+    hinge_all = np.asarray(recording.hinge_q, dtype=np.float64)[:, index]
+    yaw, hinge = yaw_all[mask], hinge_all[mask]
     nh = hinge.shape[1]
-    hinge_amp = np.degrees(amplitude(t, hinge)) if nh else np.zeros(0)
-    mean_yaw = yaw.mean(axis=1)
-    drift = float(np.polyfit(t, np.degrees(mean_yaw), 1)[0])
+    f = dominant_frequency(t, hinge) if nh else dominant_frequency(t, yaw)
+    segment = max(SEGMENT_SECONDS, SEGMENT_CYCLES / f) if math.isfinite(f) and f > 0 else SEGMENT_SECONDS
+    plate_amp = np.degrees(segmented_amplitude(t, yaw, segment))
+    plate_whole = np.degrees(amplitude(t_all[steady], yaw_all[steady]))
+    hinge_amp = np.degrees(segmented_amplitude(t, hinge, segment)) if nh else np.zeros(0)
+    hinge_whole = np.degrees(amplitude(t_all[steady], hinge_all[steady])) if nh else np.zeros(0)
+    drift = float(np.polyfit(t, np.degrees(yaw.mean(axis=1)), 1)[0])
+    arrived = bool(np.any(d <= arrival_fraction * d[0]))
+    tilt = np.degrees(tilt_of_bodies(np.asarray(recording.body_q)[:, index][mask]))
     return {
         "transient_s": float(transient),
-        "window_s": float(t[-1] - t[0]),
+        "swim_window_s": float(t[-1] - t[0]),
+        "arrived": arrived,
         "plate_names": [b.name for b in geometry.bodies],
         "plate_amplitude_deg": plate_amp.tolist(),
         "body_amplitude_deg": float(plate_amp.mean()),
@@ -243,8 +343,14 @@ def oscillation_measures(
         "hinge_names": list(geometry.hinge_names),
         "hinge_amplitude_deg": hinge_amp.tolist(),
         "hinge_amplitude_mean_deg": float(hinge_amp.mean()) if nh else math.nan,
-        "frequency_hz": dominant_frequency(t, hinge) if nh else math.nan,
+        "frequency_hz": f,
+        "segment_s": float(segment),
         "heading_drift_deg_per_s": drift,
+        "tilt_max_deg": float(tilt.max()),
+        "tilt_mean_deg": float(tilt.mean()),
+        "plate_amplitude_whole_deg": plate_whole.tolist(),
+        "body_amplitude_whole_deg": float(plate_whole.mean()),
+        "hinge_amplitude_whole_mean_deg": float(hinge_whole.mean()) if nh else math.nan,
     }
 
 
@@ -255,23 +361,25 @@ def frog_measures(
     index: int = 0,
     joints: tuple[str, ...] = FROG_LEG_JOINTS,
     transient: float = TRANSIENT_SECONDS,
+    arrival_fraction: float = ARRIVAL_FRACTION,
     aligned_deg: float = ALIGNED_DEG,
     moving_deg_per_s: float = MOVING_DEG_PER_S,
 ) -> dict:
     """The frog's stroke, from the angles ``theta_j(t)`` of one leg's joints (flexion positive, 0 = stretched).
 
-    Over the steady window (length ``W``), with ``[lo_j, hi_j]`` the joint limits:
+    Over the swimming phase (module docstring; length ``W``), with ``[lo_j, hi_j]`` the joint limits:
 
     * per joint (``joints``, in order): ``min_deg``, ``max_deg``; ``range_fraction = (max - min) / (hi - lo)``,
       the share of the movable range used; ``fold_fraction = max / hi``, how close it comes to its folded limit;
     * ``stroke_frequency_hz`` ``f``: dominant frequency of the knee angle (the second joint);
       ``stroke_period_s = 1 / f``; ``strokes = f W``;
-    * ``window_progress`` ``= D(t_start) - D(t_end)`` over the window (m, toward the light);
+    * ``window_progress`` ``= D(t_start) - D(t_end)`` over the swimming phase (m, toward the light);
       ``distance_per_stroke = window_progress / strokes`` (m);
     * ``fold_time_fraction`` / ``extend_time_fraction`` / ``hold_time_fraction``: share of the window in which
       the knee flexes (``dtheta/dt > moving_deg_per_s``), extends (``< -moving_deg_per_s``) or holds still;
       ``fold_share_of_motion = fold / (fold + extend)`` (0.5: folding takes as long as extending);
-    * ``hip_lead_knee_deg``: phase by which the hip leads the knee at ``f`` (:func:`phase_lead`);
+    * ``hip_lead_knee_deg``: phase by which the hip leads the knee at ``f`` (:func:`phase_lead`); NaN when the
+      hip or the knee sweeps less than :data:`PHASE_MIN_RANGE_DEG` (a joint that holds still has no phase);
     * ``alignment_deg = min_t max_j |theta_j(t)|``: how close all joints get to 0 at the same instant;
       ``alignment_per_stroke_deg``: the median over whole stroke periods of that minimum within each period;
       ``aligned_time_fraction``: share of the window with ``max_j |theta_j| < aligned_deg``;
@@ -279,7 +387,8 @@ def frog_measures(
       at its folded limit together).
     """
     t_all = np.asarray(recording.time, dtype=np.float64)
-    mask = steady_mask(t_all, transient)
+    d = np.asarray(recording.distance, dtype=np.float64)[:, index]
+    mask = swimming_mask(t_all, d, transient, arrival_fraction)
     t = t_all[mask]
     cols = [_hinge_index(geometry, j) for j in joints]
     theta = np.degrees(np.asarray(recording.hinge_q, dtype=np.float64)[:, index][:, cols][mask])  # [T, J]
@@ -300,8 +409,7 @@ def frog_measures(
     knee = theta[:, 1] if theta.shape[1] > 1 else theta[:, 0]
     f = dominant_frequency(t, knee)
     strokes = f * window if math.isfinite(f) else math.nan
-    d = np.asarray(recording.distance, dtype=np.float64)[:, index][mask]
-    progress = float(d[0] - d[-1])
+    progress = float(d[mask][0] - d[mask][-1])
     rate = np.gradient(knee, t)
     fold = float(np.mean(rate > moving_deg_per_s))
     extend = float(np.mean(rate < -moving_deg_per_s))
@@ -309,10 +417,13 @@ def frog_measures(
     per_stroke = math.nan
     if math.isfinite(f) and f > 0:
         edges = t[0] + np.arange(0.0, window + 1e-9, 1.0 / f)
-        mins = [worst[(t >= a) & (t < b)].min() for a, b in zip(edges[:-1], edges[1:]) if np.any((t >= a) & (t < b))]
+        cycles = [(t >= a) & (t < b) for a, b in itertools.pairwise(edges)]
+        mins = [worst[c].min() for c in cycles if c.any()]
         per_stroke = float(np.median(mins)) if mins else math.nan
     hip = theta[:, 0]
-    lead = phase_lead(t, hip, knee, f) if theta.shape[1] > 1 else math.nan
+    lead = math.nan
+    if theta.shape[1] > 1 and min(np.ptp(hip), np.ptp(knee)) >= PHASE_MIN_RANGE_DEG:
+        lead = phase_lead(t, hip, knee, f)
     return {
         "transient_s": float(transient),
         "window_s": window,

@@ -1,0 +1,1468 @@
+#!/usr/bin/env python
+"""Reproduce the claims of Furukawa et al. (section 6) with the project's run machinery.
+
+Evolves, with the same budget and seeds, the plate fish with elastic-spring muscles (``plate_fish``), the plate fish
+with directly driven joints (``plate_fish_direct``) and the frog with viscoelastic muscles (``frog``); measures the
+best rollout of every run (:mod:`warp_animats.analysis`); evaluates baselines (random networks, the best open-loop
+travelling wave of a small grid); writes ``results.json``, the figures and a markdown report of tables into
+``--docs``, splices the report into ``EXPERIMENTS.md`` between its markers, and prints it.
+
+Every run is a results folder ``<out>/<experiment>/seed<k>`` of :mod:`warp_animats.run`. Finished runs (with
+``summary.json``) are skipped, interrupted ones (with ``checkpoint.npz``) resumed, so the command can be rerun
+at any time; the baselines are cached in ``<out>/baselines``. ``python scripts/reproduce.py --help`` lists the
+options.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import itertools
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: Experiment name -> (scene, label).
+EXPERIMENTS = {
+    "muscle_fish": ("plate_fish", "plate fish, elastic-spring muscles"),
+    "direct_fish": ("plate_fish_direct", "plate fish, joints driven directly"),
+    "frog": ("frog", "frog, viscoelastic muscles"),
+}
+FISH = ("muscle_fish", "direct_fish")
+
+#: The CPU budget (2 cores, well under an hour for 15 runs): the fish get the paper's population and episode with
+#: 30 of its 50 generations; the frog gets the fish's population (10 neurons per subpopulation instead of 500) and
+#: 20 generations instead of 500.
+CPU_BUDGET = {
+    "muscle_fish": {"generations": 30, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+    "direct_fish": {"generations": 30, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+    "frog": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+}
+#: The paper's settings (sections 6.2 and 6.4), for a GPU.
+PAPER_BUDGET = {
+    "muscle_fish": {"generations": 50, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+    "direct_fish": {"generations": 50, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+    "frog": {"generations": 500, "subpop_size": 500, "trials": 10, "episode_seconds": 10.0},
+}
+
+#: Random-network baseline: this many genomes, uniform in ESP's initial range, from this seed.
+RANDOM_NETWORKS = 20
+RANDOM_SEED = 12345
+#: Open-loop travelling wave ``s_k(t) = clip(0.5 + A sin(2 pi f t - k lag), 0, 1)``, k = command (head to tail):
+#: a coarse grid, then one refinement of +-STEP around the best point.
+WAVE_GRID = {
+    "amplitude": (0.1, 0.2, 0.3, 0.4, 0.5),
+    "frequency_hz": (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 8.0, 12.0),
+    "lag_rad": (-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0),
+}
+WAVE_REFINE_STEP = {"amplitude": 0.05, "frequency_hz": 0.25, "lag_rad": 0.25}
+
+#: Claim 1 holds when the per-seed ratios of body oscillation, muscle / direct, have mean - std > 1.
+#: Claim 2's criteria, checked per frog run (the claim holds when a majority of seeds meets all of them):
+FROG_CRITERIA = {
+    "fold_depth_min": 0.5,  # at some instant every leg joint is flexed to >= half its folded limit
+    "alignment_per_stroke_max_deg": 15.0,  # at each stroke's extension all four joints are within 15 deg of 0
+    "strokes_min": 2.0,  # a periodic stroke: >= 2 strokes in the swimming phase
+    "knee_range_fraction_min": 0.5,  # a large motion: the knee sweeps >= half its movable range
+}
+
+#: Fig. 13 leaves a gap where a plate is tilted this far from upright (its heading in the horizontal plane is
+#: then no measure of the undulation), deg.
+TILT_GAP_DEG = 60.0
+
+MARK_BEGIN = "<!-- BEGIN reproduce.py {scale} -->"
+MARK_END = "<!-- END reproduce.py {scale} -->"
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# command line
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="reproduce.py",
+        description="Reproduce the paper's section-6 claims: evolve the muscle fish, the direct-control fish and "
+        "the frog over seeds, measure the best rollouts, compare with baselines, write results, figures and tables.",
+    )
+    p.add_argument(
+        "--out", type=Path, default=None, help="runs folder (default: runs/reproduce, -paper with --paper-scale)"
+    )
+    p.add_argument(
+        "--docs",
+        type=Path,
+        default=None,
+        help="where results.json, the figures and report.md go "
+        "(default: docs/experiments, docs/experiments/paper-scale with --paper-scale)",
+    )
+    p.add_argument(
+        "--markdown",
+        type=Path,
+        default=ROOT / "EXPERIMENTS.md",
+        help="file whose generated section (between the markers of this scale) is replaced by the report; '' for none",
+    )
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="seeds (default: 0 1 2 3 4)")
+    p.add_argument(
+        "--experiments",
+        nargs="+",
+        choices=list(EXPERIMENTS),
+        default=list(EXPERIMENTS),
+        help="subset of experiments (default: all)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="evaluation processes per run (default: 2 on a CPU with 2+ cores, 1 on CUDA)",
+    )
+    p.add_argument("--device", default=None, help="Warp device (default: cpu; with --paper-scale: Warp's default)")
+    p.add_argument(
+        "--paper-scale",
+        action="store_true",
+        help="the paper's settings (fish: 50 generations; frog: subpopulations of 500, 500 generations) for a GPU",
+    )
+    p.add_argument(
+        "--generations",
+        type=int,
+        default=None,
+        help="override every experiment's generations (a quick check, not the reproduction; scale 'custom')",
+    )
+    p.add_argument("--episode-seconds", type=float, default=None, help="override the episode length (scale 'custom')")
+    p.add_argument("--progress", action="store_true", help="show each run's progress bar")
+    p.add_argument("--skip-runs", action="store_true", help="do not evolve: report the finished runs only")
+    return p
+
+
+def resolve_settings(args) -> dict:
+    import warp as wp
+
+    wp.config.quiet = True
+    budget = PAPER_BUDGET if args.paper_scale else CPU_BUDGET
+    scale = "paper" if args.paper_scale else "cpu"
+    budget = {k: dict(v) for k, v in budget.items()}
+    if args.generations is not None or args.episode_seconds is not None:
+        scale = "custom"
+        for v in budget.values():
+            if args.generations is not None:
+                v["generations"] = int(args.generations)
+            if args.episode_seconds is not None:
+                v["episode_seconds"] = float(args.episode_seconds)
+    device = args.device or ("cpu" if scale == "cpu" else str(wp.get_device()))
+    dev = wp.get_device(device)
+    workers = args.workers or (1 if dev.is_cuda else max(1, min(2, os.cpu_count() or 1)))
+    default_out = {"cpu": "runs/reproduce", "paper": "runs/reproduce-paper", "custom": "runs/reproduce-custom"}[scale]
+    out = args.out if args.out is not None else Path(default_out)
+    if args.docs is not None:
+        docs = args.docs
+    else:
+        docs = {"cpu": ROOT / "docs/experiments", "paper": ROOT / "docs/experiments/paper-scale"}.get(
+            scale, out / "report"
+        )
+    markdown = args.markdown if str(args.markdown) not in ("", ".") else None
+    return {
+        "scale": scale,
+        "budget": budget,
+        "device": str(dev),
+        "workers": int(workers),
+        "out": Path(out),
+        "docs": Path(docs),
+        "markdown": markdown,
+        "seeds": [int(s) for s in args.seeds],
+        "experiments": [e for e in EXPERIMENTS if e in args.experiments],
+    }
+
+
+def shown_path(path: Path) -> str:
+    """``path`` relative to the repository when it lies inside it (results do not depend on the checkout)."""
+    try:
+        return str(Path(path).resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
+def command_line(settings) -> str:
+    parts = ["python scripts/reproduce.py"]
+    if settings["scale"] == "paper":
+        parts.append("--paper-scale")
+    return " ".join(parts)
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# runs
+
+
+def run_config(experiment: str, seed: int, settings):
+    from warp_animats.run import RunConfig
+    from warp_animats.scene import load_scene
+
+    scene_name = EXPERIMENTS[experiment][0]
+    scene = load_scene(scene_name)
+    b = settings["budget"][experiment]
+    return RunConfig(
+        scene=scene_name,
+        generations=b["generations"],
+        subpop_size=b["subpop_size"],
+        trials=b["trials"],
+        hidden=scene.controller.hidden,
+        stagnation=scene.evolution.stagnation,
+        seed=int(seed),
+        device=settings["device"],
+        episode_seconds=b["episode_seconds"],
+        workers=settings["workers"],
+        usd=False,
+    )
+
+
+#: Settings a resumed run may differ in (they do not change its result).
+_FREE_FIELDS = ("device", "workers", "usd")
+
+
+def ensure_run(folder: Path, cfg, *, progress: bool) -> tuple[str, float]:
+    """Runs, resumes or skips the run in ``folder``; returns what was done and the seconds it took."""
+    from warp_animats.run import Run, prepare_folder, read_config
+
+    if (folder / "summary.json").is_file():
+        return "done", 0.0
+    t0 = time.perf_counter()
+    if (folder / "config.json").is_file():
+        old = read_config(folder).to_dict()
+        new = cfg.to_dict()
+        diff = {k: (old[k], new[k]) for k in new if k not in _FREE_FIELDS and old.get(k) != new[k]}
+        if diff:
+            raise SystemExit(f"reproduce.py: error: {folder} holds a run with other settings {diff}: use another --out")
+        action = "resumed" if (folder / "checkpoint.npz").is_file() else "restarted"
+    else:
+        prepare_folder(cfg, folder)
+        action = "ran"
+    run = Run(folder, progress=progress)
+    run.evolve()
+    run.finish(usd=False)
+    return action, time.perf_counter() - t0
+
+
+def run_all(settings, *, progress: bool) -> None:
+    total = len(settings["experiments"]) * len(settings["seeds"])
+    k = 0
+    for experiment in settings["experiments"]:
+        for seed in settings["seeds"]:
+            k += 1
+            folder = settings["out"] / experiment / f"seed{seed}"
+            cfg = run_config(experiment, seed, settings)
+            print(f"[{k}/{total}] {experiment} seed {seed}: {folder} ...", flush=True)
+            action, seconds = ensure_run(folder, cfg, progress=progress)
+            summary = json.loads((folder / "summary.json").read_text())
+            print(
+                f"[{k}/{total}] {experiment} seed {seed}: {action} in {seconds:.0f} s; best fitness "
+                f"{summary['best_fitness']:.2f}, final distance {100 * summary['final_distance_fraction']:.0f} % "
+                "of the start",
+                flush=True,
+            )
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# measures of the runs
+
+
+def experiment_scene(experiment: str, settings):
+    from warp_animats.run import scene_with_episode
+    from warp_animats.scene import load_scene
+
+    scene = load_scene(EXPERIMENTS[experiment][0])
+    return scene_with_episode(scene, settings["budget"][experiment]["episode_seconds"])
+
+
+def measures_of(experiment: str, geometry, recording, index: int = 0) -> dict:
+    from warp_animats import analysis
+
+    out = {"swim": analysis.swim_measures(geometry, recording, index=index)}
+    if experiment in FISH:
+        out["oscillation"] = analysis.oscillation_measures(geometry, recording, index=index)
+    else:
+        out["frog"] = analysis.frog_measures(geometry, recording, index=index)
+    return out
+
+
+def read_log(folder: Path) -> list[dict]:
+    with open(folder / "log.csv", newline="") as f:
+        return [{k: float(v) if k != "size_change" else v for k, v in r.items()} for r in csv.DictReader(f)]
+
+
+def experiment_geometries(settings) -> dict:
+    """The animat's geometry per experiment (as run: the scene with the budget's episode length)."""
+    from warp_animats.animat import Animat
+
+    return {e: Animat(experiment_scene(e, settings), device="cpu").geometry() for e in settings["experiments"]}
+
+
+def analyse_runs(settings, geometries: dict) -> dict:
+    from warp_animats.animat import Animat
+    from warp_animats.recording import Recording
+    from warp_animats.run import load_run_scene, read_config
+    from warp_animats.scene import scene_path
+
+    runs = {}
+    for experiment in settings["experiments"]:
+        runs[experiment] = []
+        for seed in settings["seeds"]:
+            folder = settings["out"] / experiment / f"seed{seed}"
+            if not (folder / "summary.json").is_file():
+                print(f"note: {folder} is not finished; left out of the report", file=sys.stderr)
+                continue
+            summary = json.loads((folder / "summary.json").read_text())
+            rec = Recording.load(folder / "best_rollout.npz")
+            geometry = geometries[experiment]
+            if (folder / "scene.toml").read_text() != scene_path(EXPERIMENTS[experiment][0]).read_text():
+                # the scene file changed since this run: measure it on the scene it was run on
+                geometry = Animat(load_run_scene(folder, read_config(folder)), device="cpu").geometry()
+            log = read_log(folder)
+            runs[experiment].append(
+                {
+                    "seed": seed,
+                    "folder": str(folder),
+                    "summary": summary,
+                    "measures": measures_of(experiment, geometry, rec),
+                    "curve": {
+                        "generation": [r["generation"] for r in log],
+                        "evaluations": [r["evaluations"] for r in log],
+                        "best_so_far": [r["best_so_far"] for r in log],
+                        "mean": [r["mean"] for r in log],
+                    },
+                }
+            )
+    return runs
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# baselines
+
+
+def wave_commands(points: np.ndarray, n_outputs: int):
+    """``command_fn`` of :meth:`Evaluator.evaluate_open_loop` for waves ``points`` [K, 3] (A, f, lag)."""
+    a, f, lag = (points[:, i : i + 1] for i in range(3))
+    k = np.arange(n_outputs)[None, :]
+
+    def fn(t):
+        return np.clip(0.5 + a * np.sin(2.0 * np.pi * f * t - k * lag), 0.0, 1.0)
+
+    return fn
+
+
+def random_baseline(scene, settings) -> tuple[dict, object]:
+    """``RANDOM_NETWORKS`` random networks (uniform in ESP's initial range): their results and recording."""
+    from warp_animats.esp import ESPConfig
+    from warp_animats.rollout import Evaluator
+
+    init_range = ESPConfig.__dataclass_fields__["init_range"].default
+    ev = Evaluator(scene, capacity=RANDOM_NETWORKS, device=settings["device"])
+    rng = np.random.default_rng(RANDOM_SEED)
+    genomes = rng.uniform(-init_range, init_range, size=(RANDOM_NETWORKS, ev.shape.genome_size))
+    res = ev.evaluate(genomes, record=list(range(RANDOM_NETWORKS)))
+    info = {
+        "networks": RANDOM_NETWORKS,
+        "seed": RANDOM_SEED,
+        "init_range": init_range,
+        "failed": int(res.failed_count),
+        "failed_mask": [bool(v) for v in res.failed],
+        "fitness": [float(v) for v in res.fitness],
+    }
+    return info, res.recording
+
+
+def wave_baseline(scene, settings) -> tuple[dict, object]:
+    """The best open-loop travelling wave of a coarse grid and one refinement: its results and recording."""
+    from warp_animats.rollout import Evaluator
+
+    n_out = scene.n_outputs
+    coarse = np.array(list(itertools.product(*WAVE_GRID.values())), dtype=np.float64)
+    ev = Evaluator(scene, capacity=len(coarse), device=settings["device"])
+    res = ev.evaluate_open_loop(wave_commands(coarse, n_out), count=len(coarse))
+    best = coarse[int(np.argmin(res.fitness))]
+    steps = np.array(list(WAVE_REFINE_STEP.values()))
+    fine = np.array(list(itertools.product(*[(b - s, b, b + s) for b, s in zip(best, steps)])), dtype=np.float64)
+    fine[:, 0] = np.clip(fine[:, 0], 0.02, 0.5)
+    fine[:, 1] = np.maximum(fine[:, 1], 0.1)
+    fine = np.unique(fine, axis=0)
+    res_fine = ev.evaluate_open_loop(wave_commands(fine, n_out), count=len(fine))
+    points = np.concatenate([coarse, fine])
+    fitness = np.concatenate([res.fitness, res_fine.fitness])
+    final = np.concatenate([res.final_distance, res_fine.final_distance])
+    i = int(np.argmin(fitness))
+    ev1 = Evaluator(scene, capacity=1, device=settings["device"])
+    rec = ev1.evaluate_open_loop(wave_commands(points[i : i + 1], n_out), count=1, record=[0]).recording
+    start = float(rec.distance[0, 0])
+    per_frequency = []
+    for f in WAVE_GRID["frequency_hz"]:
+        sel = np.flatnonzero(coarse[:, 1] == f)
+        k = sel[int(np.argmin(res.fitness[sel]))]
+        per_frequency.append(
+            {
+                "frequency_hz": f,
+                "amplitude": coarse[k, 0],
+                "lag_rad": coarse[k, 2],
+                "fitness": float(res.fitness[k]),
+                "final_fraction": float(res.final_distance[k] / start),
+            }
+        )
+    info = {
+        "grid": {k: list(v) for k, v in WAVE_GRID.items()},
+        "refine_step": WAVE_REFINE_STEP,
+        "evaluated": len(points),
+        "forward_fraction": float(np.mean(final < start)),
+        "best": {"amplitude": points[i, 0], "frequency_hz": points[i, 1], "lag_rad": points[i, 2]},
+        "best_fitness": float(fitness[i]),
+        "per_frequency": per_frequency,
+    }
+    return info, rec
+
+
+def baselines(settings, geometries: dict) -> dict:
+    """Baselines per experiment with their measures.
+
+    The rollouts are cached in ``<out>/baselines`` (``<experiment>.json`` with the results and settings, the
+    recordings as ``.npz``); the measures are computed from the recordings on every call.
+    """
+    from warp_animats.recording import Recording
+
+    folder = settings["out"] / "baselines"
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for experiment in settings["experiments"]:
+        scene = experiment_scene(experiment, settings)
+        key = {
+            "format": 2,
+            "scene": scene.name,
+            "episode_seconds": scene.simulation.episode_seconds,
+            "device": settings["device"],
+            "random": [RANDOM_NETWORKS, RANDOM_SEED],
+            "wave": [WAVE_GRID, WAVE_REFINE_STEP] if experiment in FISH else None,
+        }
+        path = folder / f"{experiment}.json"
+        files = {"random": folder / f"{experiment}_random.npz", "wave": folder / f"{experiment}_wave.npz"}
+        wanted = ("random", "wave") if experiment in FISH else ("random",)
+        cached = json.loads(path.read_text()) if path.is_file() else None
+        if (
+            cached is not None
+            and cached.get("key") == json.loads(json.dumps(key))
+            and all(files[k].is_file() for k in wanted)
+        ):
+            entry = cached
+            recordings = {k: Recording.load(files[k]) for k in wanted}
+        else:
+            t0 = time.perf_counter()
+            print(f"baselines of {experiment} ...", flush=True)
+            entry, recordings = {"key": key}, {}
+            entry["random"], recordings["random"] = random_baseline(scene, settings)
+            if experiment in FISH:
+                entry["wave"], recordings["wave"] = wave_baseline(scene, settings)
+            for k, rec in recordings.items():
+                rec.save(files[k])
+            entry["seconds"] = time.perf_counter() - t0
+            path.write_text(json.dumps(clean(entry), indent=1))
+            print(f"baselines of {experiment}: {entry['seconds']:.0f} s", flush=True)
+        geometry = geometries[experiment]
+        rnd = recordings["random"]
+        entry["random"]["measures"] = [
+            measures_of(experiment, geometry, rnd, i)
+            for i in range(entry["random"]["networks"])
+            if not entry["random"]["failed_mask"][i]
+        ]
+        if experiment in FISH:
+            entry["wave"]["measures"] = measures_of(experiment, geometry, recordings["wave"])
+        out[experiment] = entry
+    return out
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# diagnostics of the frog's knee
+
+#: Knee angles (deg) at which the moment arms of the knee muscles are reported.
+ARM_ANGLES_DEG = (0.0, 30.0, 60.0, 90.0, 120.0, 150.0)
+#: (muscle, joint) pairs of the left leg whose moment arms are reported.
+ARM_PAIRS = (
+    ("knee_flexor_l", "knee_l"),
+    ("knee_extensor_l", "knee_l"),
+    ("hip_knee_biarticular_l", "knee_l"),
+    ("ankle_flexor_l", "ankle_l"),
+    ("ankle_extensor_l", "ankle_l"),
+)
+
+
+def _rotation(axis, angle: float) -> np.ndarray:
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def moment_arm(scene, muscle: str, joint: str, angle_deg: float) -> float:
+    """Torque per newton of tension (m) that ``muscle`` exerts about ``joint`` with that joint at ``angle_deg``.
+
+    Kinematics of the rest pose with only ``joint`` turned: the bodies distal to it are rotated by ``angle_deg``
+    about its axis through its anchor (a positive angle is the scene's positive joint angle, flexion for the frog).
+    Every path segment between a proximal and a distal body pulls its distal end toward its other end; the arm is
+    the sum of those unit forces' moments about the axis. Positive: the muscle turns the joint toward positive
+    angles (flexes it).
+    """
+    bodies = {b.name: b for b in scene.bodies}
+    j = next(x for x in scene.joints if x.name == joint)
+    m = next(x for x in scene.muscles if x.name == muscle)
+    distal = {j.child}
+    grown = True
+    while grown:
+        grown = False
+        for other in scene.joints:
+            if other.parent in distal and other.child not in distal:
+                distal.add(other.child)
+                grown = True
+    anchor = np.asarray(j.anchor, dtype=np.float64)
+    axis = np.asarray(j.axis, dtype=np.float64) / np.linalg.norm(j.axis)
+    turn = _rotation(axis, math.radians(angle_deg))
+    points = []
+    for a in m.path:
+        b = bodies[a.body]
+        q = np.asarray(b.quaternion, dtype=np.float64)
+        p = np.asarray(b.position, dtype=np.float64) + _rotate(q, np.asarray(a.point, dtype=np.float64))
+        points.append(anchor + turn @ (p - anchor) if a.body in distal else p)
+    arm = 0.0
+    for k in range(len(points) - 1):
+        d = points[k + 1] - points[k]
+        u = d / np.linalg.norm(d)
+        a_in, b_in = m.path[k].body in distal, m.path[k + 1].body in distal
+        if b_in and not a_in:
+            arm += float(np.cross(points[k + 1] - anchor, -u) @ axis)
+        elif a_in and not b_in:
+            arm += float(np.cross(points[k] - anchor, u) @ axis)
+    return arm
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    u, w = q[:3], q[3]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def knee_diagnostics(settings) -> dict:
+    """Can the frog's muscles unfold a folded knee? Moment arms from the scene, and an open-loop check.
+
+    The check (2 s, three copies): for 1 s the hip, knee and ankle flexors fold the leg; then one muscle acts
+    alone (none, the knee extensor, or the hip-knee biarticular muscle) for 1 s. Reported: the left knee angle at
+    the end of the fold and at the end.
+    """
+    from warp_animats.rollout import Evaluator
+    from warp_animats.run import scene_with_episode
+
+    scene = experiment_scene("frog", settings)
+    arms, crossing = {}, {}
+    for m, j in ARM_PAIRS:
+        key = f"{m} about {j}"
+        arms[key] = {str(a): moment_arm(scene, m, j, a) for a in ARM_ANGLES_DEG}
+        upper = next(x.limits_deg[1] for x in scene.joints if x.name == j)
+        grid = np.arange(0.0, upper + 1e-9, 0.5)
+        values = np.array([moment_arm(scene, m, j, a) for a in grid])
+        flips = np.flatnonzero(np.sign(values[1:]) != np.sign(values[:-1]))
+        crossing[key] = float(grid[flips[0] + 1]) if flips.size else None
+    outputs = list(scene.controller.outputs)
+    fold = [outputs.index(n) for n in ("hip flexor", "knee flexor", "ankle flexor")]
+    alone = [None, outputs.index("knee extensor"), outputs.index("hip-knee biarticular")]
+    check_scene = scene_with_episode(scene, 2.0)
+    ev = Evaluator(check_scene, capacity=len(alone), device=settings["device"])
+
+    def commands(t):
+        c = np.zeros((len(alone), len(outputs)))
+        if t < 1.0:
+            c[:, fold] = 1.0
+        else:
+            for i, k in enumerate(alone):
+                if k is not None:
+                    c[i, k] = 1.0
+        return c
+
+    rec = ev.evaluate_open_loop(commands, count=len(alone), record=list(range(len(alone)))).recording
+    knee = scene.joint_index("knee_l")
+    at_fold = int(np.searchsorted(rec.time, 1.0 - 1e-9))
+    names = ["nothing", "knee extensor", "hip-knee biarticular"]
+    check = {
+        n: {
+            "knee_after_fold_deg": float(np.degrees(rec.hinge_q[at_fold, i, knee])),
+            "knee_after_1s_alone_deg": float(np.degrees(rec.hinge_q[-1, i, knee])),
+        }
+        for i, n in enumerate(names)
+    }
+    return {"moment_arm_m": arms, "sign_change_deg": crossing, "open_loop": check}
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# statistics and verdicts
+
+
+def clean(value, drop=()):
+    """JSON-safe: numpy scalars to Python, NaN/inf to None, ``drop`` keys left out."""
+    if isinstance(value, dict):
+        return {str(k): clean(v, drop) for k, v in value.items() if k not in drop}
+    if isinstance(value, list | tuple):
+        return [clean(v, drop) for v in value]
+    if isinstance(value, np.ndarray):
+        return clean(value.tolist(), drop)
+    if isinstance(value, np.bool_ | bool):
+        return bool(value)
+    if isinstance(value, np.integer | int):
+        return int(value)
+    if isinstance(value, np.floating | float):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    return value
+
+
+def stats(values) -> dict:
+    """Mean, sample standard deviation (ddof 1), min, max and count of the finite ``values``."""
+    v = np.array([np.nan if x is None else x for x in values], dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return {"mean": math.nan, "std": math.nan, "min": math.nan, "max": math.nan, "n": 0}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+        "min": float(v.min()),
+        "max": float(v.max()),
+        "n": int(v.size),
+    }
+
+
+SWIM_KEYS = (
+    "fitness",
+    "mean_distance",
+    "final_fraction",
+    "mean_speed",
+    "progress_along_line",
+    "min_distance",
+    "saturated_commands",
+)
+OSC_KEYS = (
+    "body_amplitude_deg",
+    "tail_amplitude_deg",
+    "hinge_amplitude_mean_deg",
+    "frequency_hz",
+    "heading_drift_deg_per_s",
+    "swim_window_s",
+    "tilt_max_deg",
+    "tilt_mean_deg",
+    "body_amplitude_whole_deg",
+    "hinge_amplitude_whole_mean_deg",
+)
+FROG_KEYS = (
+    "range_fraction_mean",
+    "stroke_frequency_hz",
+    "strokes",
+    "distance_per_stroke",
+    "window_progress",
+    "fold_time_fraction",
+    "extend_time_fraction",
+    "hold_time_fraction",
+    "fold_share_of_motion",
+    "hip_lead_knee_deg",
+    "alignment_deg",
+    "alignment_per_stroke_deg",
+    "aligned_time_fraction",
+    "fold_depth",
+)
+
+
+def aggregate(measures: list[dict], experiment: str) -> dict:
+    """Statistics over a list of per-run (or per-network) measures."""
+    agg = {"swim": {k: stats([m["swim"][k] for m in measures]) for k in SWIM_KEYS}}
+    agg["swim"]["success_count"] = int(sum(m["swim"]["success"] for m in measures))
+    if experiment in FISH:
+        agg["oscillation"] = {k: stats([m["oscillation"][k] for m in measures]) for k in OSC_KEYS}
+        for key in ("plate_amplitude_deg", "hinge_amplitude_deg"):
+            arr = np.array([m["oscillation"][key] for m in measures], dtype=np.float64)
+            agg["oscillation"][key] = [stats(arr[:, j]) for j in range(arr.shape[1])] if arr.size else []
+    else:
+        agg["frog"] = {k: stats([m["frog"][k] for m in measures]) for k in FROG_KEYS}
+        joints = measures[0]["frog"]["joints"] if measures else {}
+        agg["frog"]["joints"] = {
+            j: {
+                k: stats([m["frog"]["joints"][j][k] for m in measures])
+                for k in ("range_fraction", "fold_fraction", "min_deg", "max_deg")
+            }
+            for j in joints
+        }
+    return agg
+
+
+def frog_checks(m: dict) -> dict:
+    f = m["frog"]
+    c = FROG_CRITERIA
+    checks = {
+        "folds": f["fold_depth"] >= c["fold_depth_min"],
+        "aligns": math.isfinite(f["alignment_per_stroke_deg"])
+        and f["alignment_per_stroke_deg"] <= c["alignment_per_stroke_max_deg"],
+        "strokes": math.isfinite(f["strokes"]) and f["strokes"] >= c["strokes_min"],
+        "large_knee_motion": f["joints"]["knee_l"]["range_fraction"] >= c["knee_range_fraction_min"],
+        "toward_light": m["swim"]["final_distance"] < m["swim"]["start_distance"],
+    }
+    checks["all"] = all(checks.values())
+    return checks
+
+
+def verdicts(runs: dict, base: dict) -> dict:
+    out = {}
+    if all(e in runs and runs[e] for e in FISH):
+        by_seed = {e: {r["seed"]: r["measures"]["oscillation"] for r in runs[e]} for e in FISH}
+        seeds = sorted(set(by_seed["muscle_fish"]) & set(by_seed["direct_fish"]))
+        ratios = {}
+        for key in (
+            "body_amplitude_deg",
+            "hinge_amplitude_mean_deg",
+            "tail_amplitude_deg",
+            "body_amplitude_whole_deg",
+        ):
+            per = [by_seed["muscle_fish"][s][key] / by_seed["direct_fish"][s][key] for s in seeds]
+            st = stats(per)
+            st["per_seed"] = dict(zip([str(s) for s in seeds], per))
+            st["above_1"] = int(sum(p > 1.0 for p in per))
+            st["geometric_mean"] = float(np.exp(np.mean(np.log(per)))) if per else math.nan
+            ratios[key] = st
+        r = ratios["body_amplitude_deg"]
+        if r["n"] >= 2 and r["mean"] - r["std"] > 1.0:
+            verdict = "holds"
+        elif r["n"] >= 2 and r["mean"] + r["std"] < 1.0:
+            verdict = "reversed"
+        else:
+            verdict = "inconclusive"
+        out["claim1"] = {
+            "statement": "the muscle fish oscillates more than the direct-control fish",
+            "criterion": "per-seed ratio of body oscillation (mean plate-angle amplitude), muscle / direct: "
+            "mean - std > 1 holds, mean + std < 1 reversed, otherwise inconclusive",
+            "ratios": ratios,
+            "verdict": verdict,
+        }
+    for e in FISH:
+        if e not in runs or not runs[e] or e not in base:
+            continue
+        fit = [r["summary"]["best_fitness"] for r in runs[e]]
+        rnd = [v for v in base[e]["random"]["fitness"] if v is not None and math.isfinite(v)]
+        wave = base[e]["wave"]["best_fitness"]
+        out[f"{e}_vs_baselines"] = {
+            "seeds_better_than_random_mean": int(sum(f < np.mean(rnd) for f in fit)),
+            "seeds_better_than_best_random": int(sum(f < np.min(rnd) for f in fit)),
+            "seeds_better_than_wave": int(sum(f < wave for f in fit)),
+            "seeds": len(fit),
+        }
+    if runs.get("frog"):
+        checks = {str(r["seed"]): frog_checks(r["measures"]) for r in runs["frog"]}
+        n_all = sum(c["all"] for c in checks.values())
+        counts = {k: int(sum(c[k] for c in checks.values())) for k in next(iter(checks.values()))}
+        out["claim2"] = {
+            "statement": "the frog folds its legs close to the body, then kicks until thigh, shin, foot and fin "
+            "are aligned",
+            "criteria": FROG_CRITERIA | {"toward_light": "final distance < start distance"},
+            "per_seed": checks,
+            "counts": counts,
+            "seeds": len(checks),
+            "verdict": "holds" if n_all > len(checks) / 2 else ("partly" if n_all > 0 else "does not hold"),
+        }
+    return out
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# figures
+
+
+def _figure(width, height):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def best_run(runs_of_experiment):
+    return min(runs_of_experiment, key=lambda r: r["summary"]["best_fitness"])
+
+
+def _mark_arrival(ax, rec) -> None:
+    """A dashed line where the swimming phase ends (the first sample within the arrival fraction of the light)."""
+    from warp_animats import analysis
+
+    d = rec.distance[:, 0]
+    arrived = np.flatnonzero(d <= analysis.ARRIVAL_FRACTION * d[0])
+    if arrived.size:
+        ax.axvline(
+            rec.time[arrived[0]],
+            color="black",
+            linestyle="--",
+            linewidth=1.0,
+            label=f"within {analysis.ARRIVAL_FRACTION:g} of the start distance: swimming phase ends",
+        )
+
+
+#: The zoomed row of Fig. 13 shows this slice of the swimming phase, s.
+ZOOM_SECONDS = (1.0, 2.0)
+
+
+def figure_plate_angles(path, runs, geometries):
+    from warp_animats import analysis
+    from warp_animats.recording import Recording
+
+    fig = _figure(15, 9.5)
+    axes = fig.subplots(2, 2, sharey="row", gridspec_kw={"height_ratios": [3, 2]})
+    colors = ("#e08a33", "#d9be4c", "#8cb35a", "#6699bf", "#a680bf", "#cc7373")
+    for col, e in enumerate(FISH):
+        r = best_run(runs[e])
+        geometry = geometries[e]
+        rec = Recording.load(Path(r["folder"]) / "best_rollout.npz")
+        psi = np.degrees(analysis.plate_angles(geometry, rec))
+        psi[np.degrees(analysis.tilt_of_bodies(rec.body_q[:, 0])) > TILT_GAP_DEG] = np.nan  # no heading to draw
+        zoom = (rec.time >= ZOOM_SECONDS[0]) & (rec.time <= ZOOM_SECONDS[1])
+        for ax, sel in ((axes[0, col], slice(None)), (axes[1, col], zoom)):
+            for b, body in enumerate(geometry.bodies):
+                ax.plot(rec.time[sel], psi[sel, b], color=colors[b % len(colors)], linewidth=1.2, label=body.name)
+            ax.axhline(0.0, color="black", linewidth=0.8)
+            ax.set_xlabel("time (s)")
+            ax.grid(alpha=0.3)
+        top = axes[0, col]
+        top.axvspan(rec.time[0], rec.time[0] + analysis.TRANSIENT_SECONDS, color="0.9", label="transient (left out)")
+        _mark_arrival(top, rec)
+        top.axvspan(*ZOOM_SECONDS, color="tab:blue", alpha=0.08, label="zoomed below")
+        osc = r["measures"]["oscillation"]
+        top.set_title(
+            f"{EXPERIMENTS[e][1]}\n(seed {r['seed']}, the best of {len(runs[e])}; final distance "
+            f"{100 * r['measures']['swim']['final_fraction']:.0f} % of the start)\n"
+            f"body oscillation {osc['body_amplitude_deg']:.1f}°, tail {osc['tail_amplitude_deg']:.1f}°, "
+            f"{osc['frequency_hz']:.1f} Hz; tilt up to {osc['tilt_max_deg']:.0f}° while swimming",
+            fontsize="medium",
+        )
+        axes[1, col].set_title(f"zoom: {ZOOM_SECONDS[0]:g} to {ZOOM_SECONDS[1]:g} s", fontsize="medium")
+    for row in range(2):
+        axes[row, 0].set_ylabel("plate angle from the start-light line (deg)")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize="small")
+    fig.suptitle(
+        "Fig. 13 counterpart: six plates' angles measured from the start-light line\n"
+        f"(gaps: a plate tilted more than {TILT_GAP_DEG:g}° from upright has no heading to draw)"
+    )
+    fig.savefig(path)
+
+
+def figure_frog_joints(path, runs, geometries):
+    from warp_animats import analysis
+    from warp_animats.recording import Recording
+
+    r = best_run(runs["frog"])
+    geometry = geometries["frog"]
+    rec = Recording.load(Path(r["folder"]) / "best_rollout.npz")
+    fig = _figure(13, 10)
+    top, mid, bottom = fig.subplots(3, 1, gridspec_kw={"height_ratios": [3, 2.2, 1.2]})
+    limits = np.degrees(geometry.hinge_limits)
+    zoom = (rec.time >= ZOOM_SECONDS[0]) & (rec.time <= ZOOM_SECONDS[1])
+    for name in analysis.FROG_LEG_JOINTS:
+        h = list(geometry.hinge_names).index(name)
+        theta = np.degrees(rec.hinge_q[:, 0, h])
+        (line,) = top.plot(rec.time, theta, linewidth=1.4, label=name)
+        mid.plot(rec.time[zoom], theta[zoom], ".-", color=line.get_color(), linewidth=1.4, markersize=3)
+        for ax in (top, mid):
+            for lim in limits[h]:
+                ax.axhline(lim, color=line.get_color(), linestyle=":", linewidth=0.8)
+    top.axvspan(rec.time[0], rec.time[0] + analysis.TRANSIENT_SECONDS, color="0.9", label="transient (left out)")
+    top.axvspan(*ZOOM_SECONDS, color="tab:blue", alpha=0.08, label="zoomed below")
+    _mark_arrival(top, rec)
+    _mark_arrival(bottom, rec)
+    for ax in (top, mid):
+        ax.axhline(0.0, color="black", linewidth=0.8)
+        ax.set_ylabel("joint angle (deg)")
+        ax.grid(alpha=0.3)
+    f = r["measures"]["frog"]
+    top.set_title(
+        f"best frog (seed {r['seed']} of {len(runs['frog'])}): stroke {f['stroke_frequency_hz']:.2f} Hz, fold depth "
+        f"{f['fold_depth']:.2f}, alignment per stroke {f['alignment_per_stroke_deg']:.0f}°, knee range "
+        f"{100 * f['joints']['knee_l']['range_fraction']:.0f} % of its limits",
+        fontsize="medium",
+    )
+    mid.set_title(f"zoom: {ZOOM_SECONDS[0]:g} to {ZOOM_SECONDS[1]:g} s (dots: control steps)", fontsize="medium")
+    mid.set_xlabel("time (s)")
+    bottom.plot(rec.time, rec.distance[:, 0], color="black")
+    bottom.set_ylabel("distance to light (m)")
+    bottom.set_xlabel("time (s)")
+    bottom.grid(alpha=0.3)
+    handles, labels = top.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize="small")
+    fig.suptitle(
+        "Fig. 16 counterpart: the four left-leg joint angles (flexion positive, 0 = stretched, dotted: limits)"
+    )
+    fig.savefig(path)
+
+
+def figure_frog_ranges(path, runs, geometries):
+    """Per seed and joint: the range swept in the swimming phase (bar from min to max) within the limits."""
+    from matplotlib.patches import Rectangle
+
+    from warp_animats import analysis
+
+    geometry = geometries["frog"]
+    limits = np.degrees(geometry.hinge_limits)
+    fig = _figure(12, 4.8)
+    ax = fig.add_subplot()
+    n = len(runs["frog"])
+    width = 0.8 / n
+    for j, name in enumerate(analysis.FROG_LEG_JOINTS):
+        lo, hi = limits[list(geometry.hinge_names).index(name)]
+        ax.add_patch(
+            Rectangle((j - 0.45, lo), 0.9, hi - lo, color="0.92", zorder=0, label="movable range" if j == 0 else None)
+        )
+        for k, r in enumerate(runs["frog"]):
+            m = r["measures"]["frog"]["joints"][name]
+            x = j - 0.4 + (k + 0.5) * width
+            ax.bar(
+                x,
+                m["max_deg"] - m["min_deg"],
+                bottom=m["min_deg"],
+                width=0.9 * width,
+                color=f"C{k}",
+                label=f"seed {r['seed']}" if j == 0 else None,
+            )
+    ax.axhline(0.0, color="black", linewidth=0.8)
+    ax.set_xticks(range(len(analysis.FROG_LEG_JOINTS)), analysis.FROG_LEG_JOINTS)
+    ax.set_ylabel("joint angle (deg; flexion positive, 0 = stretched)")
+    ax.set_title("Frog: range of each left-leg joint during the swimming phase, per seed (grey: joint limits)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(loc="upper right", fontsize="small", ncol=2)
+    fig.savefig(path)
+
+
+def figure_fitness(path, runs, base):
+    exps = [e for e in EXPERIMENTS if runs.get(e)]
+    fig = _figure(5.5 * len(exps), 4.8)
+    axes = np.atleast_1d(fig.subplots(1, len(exps)))
+    fish_axes = []
+    for ax, e in zip(axes, exps):
+        curves = np.array([r["curve"]["best_so_far"] for r in runs[e]], dtype=np.float64)
+        g = np.array(runs[e][0]["curve"]["generation"])
+        for c in curves:
+            ax.plot(g, c, color="tab:blue", alpha=0.35, linewidth=0.8)
+        ax.fill_between(g, curves.min(0), curves.max(0), color="tab:blue", alpha=0.15, label="range over seeds")
+        ax.plot(g, curves.mean(0), color="tab:blue", linewidth=2.0, label=f"mean of {len(curves)} seeds")
+        if e in base:
+            rnd = [v for v in base[e]["random"]["fitness"] if v is not None and math.isfinite(v)]
+            ax.axhline(np.mean(rnd), color="tab:red", linestyle="--", label="random networks (mean)")
+            if "wave" in base[e]:
+                ax.axhline(
+                    base[e]["wave"]["best_fitness"], color="tab:green", linestyle="--", label="best open-loop wave"
+                )
+        ax.set_title(EXPERIMENTS[e][1])
+        ax.set_xlabel("generation")
+        ax.set_ylabel("best fitness so far (sum of distances, lower is better)")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+        if e in FISH:
+            fish_axes.append(ax)
+    if len(fish_axes) == 2:
+        lo = min(a.get_ylim()[0] for a in fish_axes)
+        hi = max(a.get_ylim()[1] for a in fish_axes)
+        for a in fish_axes:
+            a.set_ylim(lo, hi)
+    fig.suptitle("Best fitness so far per generation, over seeds")
+    fig.savefig(path)
+
+
+def figure_amplitudes(path, runs, base):
+    fig = _figure(13, 5.5)
+    axes = fig.subplots(1, 2)
+    offsets = {"muscle_fish": -0.2, "direct_fish": 0.2}
+    colors = {"muscle_fish": "tab:orange", "direct_fish": "tab:blue"}
+    for ax, key, label in zip(axes, ("plate_amplitude_deg", "hinge_amplitude_deg"), ("plate angle", "hinge angle")):
+        names = None
+        for e in FISH:
+            if e not in runs or not runs[e]:
+                continue
+            arr = np.array([r["measures"]["oscillation"][key] for r in runs[e]])
+            names = runs[e][0]["measures"]["oscillation"]["plate_names" if key.startswith("plate") else "hinge_names"]
+            x = np.arange(arr.shape[1]) + offsets[e]
+            ax.bar(
+                x,
+                arr.mean(0),
+                width=0.38,
+                color=colors[e],
+                alpha=0.75,
+                label=f"{EXPERIMENTS[e][1]} (evolved)",
+                yerr=arr.std(0, ddof=1) if arr.shape[0] > 1 else None,
+                capsize=3,
+            )
+            for row in arr:
+                ax.plot(x, row, ".", color="black", markersize=3)
+            if e in base:
+                w = base[e]["wave"]["measures"]["oscillation"][key]
+                ax.plot(x, w, "x", color=colors[e], markersize=9, markeredgewidth=2, label=f"{e}: best open-loop wave")
+        if names is not None:
+            ax.set_xticks(range(len(names)), names)
+        ax.set_ylabel(f"{label} amplitude (deg)")
+        ax.set_title(f"{label} amplitude in the swimming phase")
+        ax.grid(alpha=0.3, axis="y")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize="small")
+    fig.suptitle("Oscillation amplitude (half the 5-95 % range, detrended): bars mean ± std over seeds, dots seeds")
+    fig.savefig(path)
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+# report
+
+
+def fmt(v, digits=3) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int):
+        return str(v)
+    if v == 0:
+        return "0"
+    mag = math.floor(math.log10(abs(v)))
+    decimals = max(0, digits - 1 - mag)
+    return f"{v:.{decimals}f}"
+
+
+def pm(s: dict) -> str:
+    return f"{fmt(s['mean'])} ± {fmt(s['std'])}"
+
+
+def table(header, rows) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return [*out, ""]
+
+
+SWIM_LABELS = {
+    "fitness": "fitness Σ D(t) (m)",
+    "mean_distance": "mean distance to light (m)",
+    "final_fraction": "final distance / start",
+    "mean_speed": "mean speed toward light (m/s)",
+    "progress_along_line": "progress along start-light line (m)",
+    "min_distance": "closest approach (m)",
+    "saturated_commands": "share of commands within {margin} of 0 or 1 (bang-bang)",
+}
+OSC_LABELS = {
+    "body_amplitude_deg": "body oscillation: mean plate-angle amplitude (deg)",
+    "tail_amplitude_deg": "tail (plate 6) amplitude (deg)",
+    "hinge_amplitude_mean_deg": "mean hinge amplitude (deg)",
+    "frequency_hz": "undulation frequency (Hz)",
+    "heading_drift_deg_per_s": "heading drift (deg/s)",
+    "swim_window_s": "swimming phase measured (s)",
+    "tilt_max_deg": "largest tilt of the plates from upright, swimming phase (deg)",
+    "tilt_mean_deg": "mean tilt of the plates from upright, swimming phase (deg)",
+    "body_amplitude_whole_deg": "body oscillation over the whole steady window (deg)",
+    "hinge_amplitude_whole_mean_deg": "mean hinge amplitude over the whole steady window (deg)",
+}
+FROG_LABELS = {
+    "range_fraction_mean": "mean joint range / limit range",
+    "stroke_frequency_hz": "stroke frequency (Hz)",
+    "strokes": "strokes in the swimming phase",
+    "distance_per_stroke": "distance per stroke (m)",
+    "window_progress": "progress in the swimming phase (m)",
+    "fold_time_fraction": "time folding (knee flexing)",
+    "extend_time_fraction": "time extending (kick)",
+    "hold_time_fraction": "time holding",
+    "fold_share_of_motion": "fold / (fold + kick)",
+    "hip_lead_knee_deg": "hip leads knee by (deg)",
+    "alignment_deg": "alignment: min over t of max joint |angle| (deg)",
+    "alignment_per_stroke_deg": "alignment per stroke, median (deg)",
+    "aligned_time_fraction": "time with all joints within 15° of straight",
+    "fold_depth": "fold depth: max over t of min joint angle / fold limit",
+}
+
+
+def per_seed(runs_e, get) -> str:
+    return ", ".join(fmt(get(r)) for r in runs_e)
+
+
+def report(results: dict) -> str:
+    s = results["settings"]
+    runs, agg, base, ver = results["runs"], results["aggregate"], results["baselines"], results["verdicts"]
+    L = [
+        f"Generated by `{results['command']}` (scale `{s['scale']}`, device `{s['device']}`, {s['workers']} "
+        f"worker process(es) per run, seeds {', '.join(map(str, s['seeds']))}) on {results['finished']}; "
+        f"every number below comes from `{s['docs']}/results.json` of that command.",
+        "",
+        "### Budget",
+        "",
+    ]
+    rows = []
+    for e in s["experiments"]:
+        b = s["budget"][e]
+        r = runs.get(e, [])
+        wall = sum(x["summary"]["wall_seconds"] for x in r)
+        evals = r[0]["summary"]["evaluations"] if r else None
+        rows.append(
+            [
+                e,
+                f"`{EXPERIMENTS[e][0]}`",
+                b["generations"],
+                b["subpop_size"],
+                b["trials"],
+                b["subpop_size"] * b["trials"],
+                evals,
+                b["episode_seconds"],
+                len(r),
+                f"{wall / 60:.1f}",
+            ]
+        )
+    L += table(
+        [
+            "experiment",
+            "scene",
+            "generations",
+            "neurons / subpop",
+            "trials",
+            "networks / gen",
+            "evaluations / run",
+            "episode (s)",
+            "runs",
+            "evolution wall time, all seeds (min)",
+        ],
+        rows,
+    )
+    L += [
+        f"Total evolution wall time {results['timing']['evolution_minutes']:.1f} min; baselines "
+        f"{results['timing']['baseline_minutes']:.1f} min (cached after the first call). "
+        "Measures (`warp_animats/analysis.py`): the first "
+        f"{results['analysis']['transient_s']} s are a transient and left out; oscillation and stroke measures use the "
+        f"swimming phase, from then until the animat first comes within {results['analysis']['arrival_fraction']} of "
+        f"its start distance of the light (or the end); amplitude = half the 5-95 percentile range of the detrended "
+        f"signal, averaged over segments of at least {results['analysis']['segment_seconds']} s and "
+        f"{results['analysis']['segment_cycles']} cycles; success = final distance < "
+        f"{results['analysis']['success_fraction']} of the start.",
+        "",
+    ]
+
+    for e in s["experiments"]:
+        if e not in agg:
+            continue
+        L += [f"### {EXPERIMENTS[e][1]} (`{e}`): best network of each seed", ""]
+        rows = [
+            [
+                SWIM_LABELS[k].format(margin=results["analysis"]["saturation_margin"]),
+                pm(agg[e]["swim"][k]),
+                fmt(agg[e]["swim"][k]["min"]),
+                fmt(agg[e]["swim"][k]["max"]),
+                per_seed(runs[e], lambda r, k=k: r["measures"]["swim"][k]),
+            ]
+            for k in SWIM_KEYS
+        ]
+        rows.append(["success (seeds)", f"{agg[e]['swim']['success_count']} / {len(runs[e])}", "", "", ""])
+        if e in FISH:
+            rows += [
+                [
+                    OSC_LABELS[k],
+                    pm(agg[e]["oscillation"][k]),
+                    fmt(agg[e]["oscillation"][k]["min"]),
+                    fmt(agg[e]["oscillation"][k]["max"]),
+                    per_seed(runs[e], lambda r, k=k: r["measures"]["oscillation"][k]),
+                ]
+                for k in OSC_KEYS
+            ]
+            names = runs[e][0]["measures"]["oscillation"]["plate_names"]
+            rows += [
+                [
+                    f"{n} amplitude (deg)",
+                    pm(st),
+                    fmt(st["min"]),
+                    fmt(st["max"]),
+                    per_seed(runs[e], lambda r, j=j: r["measures"]["oscillation"]["plate_amplitude_deg"][j]),
+                ]
+                for j, (n, st) in enumerate(zip(names, agg[e]["oscillation"]["plate_amplitude_deg"]))
+            ]
+        else:
+            for j, st in agg[e]["frog"]["joints"].items():
+                for k, label in (
+                    ("range_fraction", "range / limit range"),
+                    ("fold_fraction", "max / fold limit"),
+                    ("min_deg", "min (deg)"),
+                    ("max_deg", "max (deg)"),
+                ):
+                    rows.append(
+                        [
+                            f"{j}: {label}",
+                            pm(st[k]),
+                            fmt(st[k]["min"]),
+                            fmt(st[k]["max"]),
+                            per_seed(runs[e], lambda r, j=j, k=k: r["measures"]["frog"]["joints"][j][k]),
+                        ]
+                    )
+            rows += [
+                [
+                    FROG_LABELS[k],
+                    pm(agg[e]["frog"][k]),
+                    fmt(agg[e]["frog"][k]["min"]),
+                    fmt(agg[e]["frog"][k]["max"]),
+                    per_seed(runs[e], lambda r, k=k: r["measures"]["frog"][k]),
+                ]
+                for k in FROG_KEYS
+            ]
+        seeds = ", ".join(str(r["seed"]) for r in runs[e])
+        L += table(["measure", "mean ± std", "min", "max", f"per seed ({seeds})"], rows)
+
+    if "claim1" in ver:
+        c = ver["claim1"]
+        L += ["### Claim 1: oscillation ratio, muscle fish ÷ direct fish (per seed)", ""]
+        rows = []
+        for k, label in (
+            ("body_amplitude_deg", "body oscillation (mean plate angle)"),
+            ("tail_amplitude_deg", "tail plate angle"),
+            ("hinge_amplitude_mean_deg", "mean hinge angle"),
+            ("body_amplitude_whole_deg", "body oscillation, whole steady window"),
+        ):
+            r = c["ratios"][k]
+            rows.append(
+                [
+                    label,
+                    pm(r),
+                    fmt(r["geometric_mean"]),
+                    fmt(r["min"]),
+                    fmt(r["max"]),
+                    f"{r['above_1']} / {r['n']}",
+                    ", ".join(fmt(v) for v in r["per_seed"].values()),
+                ]
+            )
+        L += table(["amplitude", "ratio mean ± std", "geometric mean", "min", "max", "seeds > 1", "per seed"], rows)
+        L += [f"Criterion: {c['criterion']}. **Verdict: {c['verdict']}.**", ""]
+
+    fish = [e for e in FISH if e in agg and e in base]
+    if fish:
+        L += ["### Evolved fish vs baselines", ""]
+        rows = []
+        for e in fish:
+            rnd = aggregate(base[e]["random"]["measures"], e)
+            w = base[e]["wave"]
+            ws, wo = w["measures"]["swim"], w["measures"]["oscillation"]
+            a = agg[e]
+            rows.append(
+                [
+                    e,
+                    f"evolved ({len(runs[e])} seeds)",
+                    pm(a["swim"]["fitness"]),
+                    pm(a["swim"]["final_fraction"]),
+                    pm(a["swim"]["mean_speed"]),
+                    pm(a["oscillation"]["body_amplitude_deg"]),
+                    pm(a["oscillation"]["frequency_hz"]),
+                ]
+            )
+            rows.append(
+                [
+                    e,
+                    f"random networks ({base[e]['random']['networks']}, {base[e]['random']['failed']} failed)",
+                    pm(rnd["swim"]["fitness"]),
+                    pm(rnd["swim"]["final_fraction"]),
+                    pm(rnd["swim"]["mean_speed"]),
+                    pm(rnd["oscillation"]["body_amplitude_deg"]),
+                    pm(rnd["oscillation"]["frequency_hz"]),
+                ]
+            )
+            b = w["best"]
+            rows.append(
+                [
+                    e,
+                    f"best open-loop wave (A {fmt(b['amplitude'])}, f {fmt(b['frequency_hz'])} Hz, lag "
+                    f"{fmt(b['lag_rad'])} rad; {w['evaluated']} waves)",
+                    fmt(ws["fitness"]),
+                    fmt(ws["final_fraction"]),
+                    fmt(ws["mean_speed"]),
+                    fmt(wo["body_amplitude_deg"]),
+                    fmt(wo["frequency_hz"]),
+                ]
+            )
+        L += table(
+            [
+                "fish",
+                "controller",
+                "fitness Σ D(t) (m)",
+                "final distance / start",
+                "speed (m/s)",
+                "body oscillation (deg)",
+                "frequency (Hz)",
+            ],
+            rows,
+        )
+        L += ["Best wave of the coarse grid at each frequency (over amplitude and lag):", ""]
+        freqs = [p["frequency_hz"] for p in base[fish[0]]["wave"]["per_frequency"]]
+        rows = []
+        for e in fish:
+            per = base[e]["wave"]["per_frequency"]
+            rows.append([f"{e}: fitness", *[fmt(p["fitness"]) for p in per]])
+            rows.append([f"{e}: final distance / start", *[fmt(p["final_fraction"]) for p in per]])
+            rows.append([f"{e}: (A, lag rad)", *[f"{fmt(p['amplitude'])}, {fmt(p['lag_rad'])}" for p in per]])
+        L += table(["wave", *[f"{fmt(f)} Hz" for f in freqs]], rows)
+        for e in fish:
+            v = ver.get(f"{e}_vs_baselines")
+            if v:
+                L.append(
+                    f"- `{e}`: {v['seeds_better_than_random_mean']} / {v['seeds']} seeds beat the mean random "
+                    f"network, {v['seeds_better_than_best_random']} / {v['seeds']} the best random network, "
+                    f"{v['seeds_better_than_wave']} / {v['seeds']} the best open-loop wave (lower fitness)."
+                )
+        L.append("")
+
+    if "frog" in agg and "frog" in base:
+        rnd = aggregate(base["frog"]["random"]["measures"], "frog")
+        L += ["### Frog vs random networks", ""]
+        rows = [
+            [
+                "evolved",
+                pm(agg["frog"]["swim"]["fitness"]),
+                pm(agg["frog"]["swim"]["final_fraction"]),
+                pm(agg["frog"]["frog"]["range_fraction_mean"]),
+                pm(agg["frog"]["frog"]["fold_depth"]),
+            ],
+            [
+                f"random networks ({base['frog']['random']['networks']})",
+                pm(rnd["swim"]["fitness"]),
+                pm(rnd["swim"]["final_fraction"]),
+                pm(rnd["frog"]["range_fraction_mean"]),
+                pm(rnd["frog"]["fold_depth"]),
+            ],
+        ]
+        L += table(
+            ["frog", "fitness Σ D(t) (m)", "final distance / start", "mean joint range / limits", "fold depth"], rows
+        )
+    if "claim2" in ver:
+        c = ver["claim2"]
+        L += ["### Claim 2: the frog's stroke (criteria per seed)", ""]
+        keys = [k for k in c["counts"] if k != "all"]
+        rows = [[seed] + [fmt(ch[k]) for k in keys] + [fmt(ch["all"])] for seed, ch in c["per_seed"].items()]
+        rows.append(
+            ["seeds meeting it"]
+            + [f"{c['counts'][k]} / {c['seeds']}" for k in keys]
+            + [f"{c['counts']['all']} / {c['seeds']}"]
+        )
+        L += table(["seed", *keys, "all"], rows)
+        crit = FROG_CRITERIA
+        L += [
+            f"Criteria: folds = fold depth ≥ {crit['fold_depth_min']}; aligns = alignment per stroke ≤ "
+            f"{crit['alignment_per_stroke_max_deg']}°; strokes = ≥ {crit['strokes_min']} strokes in the swimming "
+            f"phase; large knee motion = knee range ≥ {crit['knee_range_fraction_min']} of its limits; "
+            f"toward light = final distance < start. **Verdict: {c['verdict']}** (holds: a majority of seeds "
+            "meets all criteria).",
+            "",
+        ]
+    if results.get("diagnostics", {}).get("frog_knee"):
+        d = results["diagnostics"]["frog_knee"]
+        L += ["### Diagnostics: can the frog's muscles unfold a folded leg?", ""]
+        rows = [
+            [m, *[fmt(1000 * d["moment_arm_m"][m][str(a)]) for a in ARM_ANGLES_DEG], fmt(d["sign_change_deg"][m])]
+            for m in d["moment_arm_m"]
+        ]
+        header = ["muscle", *[f"arm at {a:g}° (mm)" for a in ARM_ANGLES_DEG], "arm changes sign at (deg; n/a: never)"]
+        L += table(header, rows)
+        L += [
+            "Moment arm about the joint per newton of tension, from the scene's attachment points, with that "
+            "joint alone turned (positive flexes it; knee and ankle fold to 150°). Open loop: the hip, knee and "
+            "ankle flexors fold the leg for 1 s, then one muscle acts alone for 1 s:",
+            "",
+        ]
+        L += table(
+            ["then acting alone", "knee after the fold (deg)", "knee 1 s later (deg)"],
+            [[n, fmt(v["knee_after_fold_deg"]), fmt(v["knee_after_1s_alone_deg"])] for n, v in d["open_loop"].items()],
+        )
+    figures = [
+        ("fig13_plate_angles.png", "plate angles vs the start-light line, best muscle fish and best direct fish"),
+        ("oscillation_amplitudes.png", "plate and hinge amplitudes per seed, muscle vs direct, with the waves"),
+        ("fig16_frog_joints.png", "the best frog's four left-leg joint angles"),
+        ("frog_joint_ranges.png", "the range each left-leg joint sweeps, per frog seed"),
+        ("fitness_curves.png", "best fitness so far per generation over seeds, with the baselines"),
+    ]
+    L += ["### Figures (in `" + s["docs"] + "`)", ""]
+    L += [f"- `{name}`: {text}." for name, text in figures]
+    L.append("")
+    return "\n".join(L)
+
+
+def splice(markdown: Path, scale: str, text: str) -> bool:
+    """Replaces the text between this scale's markers in ``markdown``; False if the file or markers are missing."""
+    if markdown is None or not markdown.is_file():
+        return False
+    doc = markdown.read_text()
+    begin, end = MARK_BEGIN.format(scale=scale), MARK_END.format(scale=scale)
+    i, j = doc.find(begin), doc.find(end)
+    if i < 0 or j < i:
+        return False
+    markdown.write_text(doc[: i + len(begin)] + "\n" + text.rstrip() + "\n" + doc[j:])
+    return True
+
+
+# ----------------------------------------------------------------------------------------------------------------------
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    t_start = time.perf_counter()
+    settings = resolve_settings(args)
+    from warp_animats import analysis
+    from warp_animats.run import versions
+
+    settings["out"].mkdir(parents=True, exist_ok=True)
+    if not args.skip_runs:
+        run_all(settings, progress=args.progress)
+    geometries = experiment_geometries(settings)
+    runs = analyse_runs(settings, geometries)
+    base = baselines(settings, geometries)
+    agg = {e: aggregate([r["measures"] for r in runs[e]], e) for e in runs if runs[e]}
+    ver = verdicts(runs, base)
+    diagnostics = {"frog_knee": knee_diagnostics(settings)} if "frog" in settings["experiments"] else {}
+    docs = settings["docs"]
+    docs.mkdir(parents=True, exist_ok=True)
+    if all(runs.get(e) for e in FISH):
+        figure_plate_angles(docs / "fig13_plate_angles.png", runs, geometries)
+        figure_amplitudes(docs / "oscillation_amplitudes.png", runs, base)
+    if runs.get("frog"):
+        figure_frog_joints(docs / "fig16_frog_joints.png", runs, geometries)
+        figure_frog_ranges(docs / "frog_joint_ranges.png", runs, geometries)
+    if any(runs.values()):
+        figure_fitness(docs / "fitness_curves.png", runs, base)
+    evolution_s = sum(r["summary"]["wall_seconds"] for rs in runs.values() for r in rs)
+    results = {
+        "command": command_line(settings),
+        "finished": time.strftime("%Y-%m-%d %H:%M"),
+        "settings": {k: shown_path(v) if isinstance(v, Path) else v for k, v in settings.items()},
+        "analysis": {
+            "transient_s": analysis.TRANSIENT_SECONDS,
+            "success_fraction": analysis.SUCCESS_FRACTION,
+            "arrival_fraction": analysis.ARRIVAL_FRACTION,
+            "saturation_margin": analysis.SATURATION_MARGIN,
+            "segment_seconds": analysis.SEGMENT_SECONDS,
+            "segment_cycles": analysis.SEGMENT_CYCLES,
+            "aligned_deg": analysis.ALIGNED_DEG,
+            "moving_deg_per_s": analysis.MOVING_DEG_PER_S,
+        },
+        "timing": {
+            "evolution_minutes": evolution_s / 60.0,
+            "baseline_minutes": sum(b.get("seconds", 0.0) for b in base.values()) / 60.0,
+            "this_call_minutes": (time.perf_counter() - t_start) / 60.0,
+        },
+        "versions": versions(),
+        "runs": runs,
+        "aggregate": agg,
+        "baselines": base,
+        "verdicts": ver,
+        "diagnostics": diagnostics,
+    }
+    results = clean(results, drop=("recording",))
+    (docs / "results.json").write_text(json.dumps(results, indent=1))
+    text = report(results)
+    (docs / "report.md").write_text(text + "\n")
+    print(text)
+    if splice(settings["markdown"], settings["scale"], text):
+        print(f"wrote the report into {settings['markdown']}", file=sys.stderr)
+    print(
+        f"results: {docs / 'results.json'}; this call took {(time.perf_counter() - t_start) / 60:.1f} min",
+        file=sys.stderr,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
