@@ -1375,10 +1375,73 @@ def report(results: dict) -> str:
         ("frog_joint_ranges.png", "the range each left-leg joint sweeps, per frog seed"),
         ("fitness_curves.png", "best fitness so far per generation over seeds, with the baselines"),
     ]
+    L += transfer_report(results.get("timestep_transfer", {}))
     L += ["### Figures (in `" + s["docs"] + "`)", ""]
     L += [f"- `{name}`: {text}." for name, text in figures]
     L.append("")
     return "\n".join(L)
+
+
+def timestep_transfer(settings, *, factors=(1, 2, 4)) -> dict:
+    """Each run's best network re-simulated with the physics step divided by 1, 2 and 4 (same control period).
+
+    Evolution may exploit the first-order error of the time step (see ``scripts/timestep_study.py``); a swim that
+    survives a four times finer step is a property of the model, not of its discretisation.
+    """
+    import dataclasses
+
+    from warp_animats.rollout import Evaluator
+    from warp_animats.run import load_best
+
+    out = {}
+    for experiment in settings["experiments"]:
+        rows = []
+        for seed in settings["seeds"]:
+            folder = settings["out"] / experiment / f"seed{seed}"
+            if not (folder / "best.npz").is_file():
+                continue
+            genome, shape, scene, _, _ = load_best(folder)
+            row = {"seed": seed, "fitness": [], "final_fraction": []}
+            for k in factors:
+                sim = dataclasses.replace(
+                    scene.simulation, dt=scene.simulation.dt / k, substeps=scene.simulation.substeps * k
+                )
+                ev = Evaluator(dataclasses.replace(scene, simulation=sim), capacity=1, device="cpu")
+                res = ev.evaluate(genome[None, :], shape=shape)
+                start = float(np.linalg.norm(np.asarray(scene.light) - ev.animat.rest_tracked_point()))
+                row["fitness"].append(float(res.fitness[0]))
+                row["final_fraction"].append(float(res.final_distance[0] / start))
+            rows.append(row)
+        out[experiment] = {"factors": list(factors), "runs": rows}
+    return out
+
+
+def transfer_report(transfer: dict) -> list[str]:
+    if not transfer:
+        return []
+    L = [
+        "### Robustness of the evolved swims to the physics time step",
+        "",
+        "Each best network re-simulated with the scene's step divided by 1, 2 and 4 (the control period unchanged): "
+        "fitness (summed distance) and final distance / start. A swim whose numbers hold at the finer steps is a "
+        "property of the model; one that falls apart was (partly) found in the discretisation error.",
+        "",
+    ]
+    rows = []
+    for experiment, t in transfer.items():
+        for r in t["runs"]:
+            rows.append(
+                [
+                    experiment,
+                    r["seed"],
+                    " / ".join(fmt(v, 4) for v in r["fitness"]),
+                    " / ".join(fmt(v, 3) for v in r["final_fraction"]),
+                ]
+            )
+    factors = next(iter(transfer.values()))["factors"]
+    dts = " / ".join(f"dt/{k}" for k in factors)
+    L += table(["experiment", "seed", f"fitness at {dts}", f"final distance / start at {dts}"], rows)
+    return L
 
 
 def splice(markdown: Path, scale: str, text: str) -> bool:
@@ -1413,6 +1476,7 @@ def main(argv=None) -> int:
     agg = {e: aggregate([r["measures"] for r in runs[e]], e) for e in runs if runs[e]}
     ver = verdicts(runs, base)
     diagnostics = {"frog_knee": knee_diagnostics(settings)} if "frog" in settings["experiments"] else {}
+    transfer = timestep_transfer(settings)
     docs = settings["docs"]
     docs.mkdir(parents=True, exist_ok=True)
     if all(runs.get(e) for e in FISH):
@@ -1449,6 +1513,7 @@ def main(argv=None) -> int:
         "baselines": base,
         "verdicts": ver,
         "diagnostics": diagnostics,
+        "timestep_transfer": transfer,
     }
     results = clean(results, drop=("recording",))
     (docs / "results.json").write_text(json.dumps(results, indent=1))

@@ -366,14 +366,20 @@ def _rotation(q: np.ndarray) -> np.ndarray:
 
 
 def _body_yaw(geometry: AnimatGeometry, body_q: np.ndarray, *, relative_to_line: bool) -> np.ndarray:
-    """Unwrapped heading (rad) [T, B] of each body's x axis in the x-y plane."""
+    """Heading (rad) [T, B] of each body's x axis in the x-y plane, continuous over time.
+
+    The bodies' circular-mean heading is unwrapped and each body measured from it (as
+    ``warp_animats.analysis.plate_angles``): unwrapping every body on its own slips by a turn when a wide, fast
+    swing moves a plate by more than half a turn between two samples.
+    """
     x_axis = _rotation(body_q[..., 3:])[..., :, 0]
     yaw = np.arctan2(x_axis[..., 1], x_axis[..., 0])
     if relative_to_line:
         d = np.asarray(geometry.light, dtype=np.float64)[:2] - np.asarray(geometry.start, dtype=np.float64)[:2]
         yaw = yaw - math.atan2(d[1], d[0])
-    yaw = (yaw + np.pi) % (2.0 * np.pi) - np.pi
-    return np.unwrap(yaw, axis=0)
+    centre = np.angle(np.exp(1j * yaw).sum(axis=-1))
+    relative = (yaw - centre[..., None] + np.pi) % (2.0 * np.pi) - np.pi
+    return np.unwrap(centre, axis=0)[..., None] + relative
 
 
 def _world_triangles(geometry: AnimatGeometry, body_q: np.ndarray) -> list[tuple[np.ndarray, int]]:
