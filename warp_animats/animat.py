@@ -15,6 +15,7 @@ from .muscles import Attachment, DriveDef, MuscleDef
 from .network import NetworkShape
 from .recording import AnimatGeometry, BodyGeometry, EyeGeometry, MuscleGeometry
 from .scene import Scene
+from .transforms import quat_rotate
 from .world import World
 
 
@@ -223,15 +224,9 @@ class Animat:
     def rest_tracked_point(self) -> np.ndarray:
         """World position of the tracked point (see ``[fitness] point``) in the rest pose, m."""
         phys = self.world.physics
-        com = np.array([b.position for b in self.scene.bodies]) + _rotate_many(
+        com = np.array([b.position for b in self.scene.bodies]) + quat_rotate(
             np.array([b.quaternion for b in self.scene.bodies]), phys.body_com
         )
         if self.scene.fitness_point == "com":
             return (phys.body_mass[:, None] * com).sum(0) / phys.body_mass.sum()
         return com[self.scene.body_index(self.scene.fitness_point)]
-
-
-def _rotate_many(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    u, w = q[:, :3], q[:, 3:4]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)

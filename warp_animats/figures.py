@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .recording import AnimatGeometry, Recording
+from .transforms import quat_to_matrix
 
 #: Resolution of every figure, dots per inch.
 DPI = 100
@@ -351,20 +352,6 @@ def _check(geometry: AnimatGeometry, recording: Recording, index: int) -> None:
         raise ValueError(f"recording.position must have shape [{t}, {r}, 3], got {np.shape(recording.position)}")
 
 
-def _rotation(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices [..., 3, 3] of quaternions (x, y, z, w) [..., 4]."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
 def _body_yaw(geometry: AnimatGeometry, body_q: np.ndarray, *, relative_to_line: bool) -> np.ndarray:
     """Heading (rad) [T, B] of each body's x axis in the x-y plane, continuous over time.
 
@@ -372,7 +359,7 @@ def _body_yaw(geometry: AnimatGeometry, body_q: np.ndarray, *, relative_to_line:
     ``warp_animats.analysis.plate_angles``): unwrapping every body on its own slips by a turn when a wide, fast
     swing moves a plate by more than half a turn between two samples.
     """
-    x_axis = _rotation(body_q[..., 3:])[..., :, 0]
+    x_axis = quat_to_matrix(body_q[..., 3:])[..., :, 0]
     yaw = np.arctan2(x_axis[..., 1], x_axis[..., 0])
     if relative_to_line:
         d = np.asarray(geometry.light, dtype=np.float64)[:2] - np.asarray(geometry.start, dtype=np.float64)[:2]
@@ -384,7 +371,7 @@ def _body_yaw(geometry: AnimatGeometry, body_q: np.ndarray, *, relative_to_line:
 
 def _world_triangles(geometry: AnimatGeometry, body_q: np.ndarray) -> list[tuple[np.ndarray, int]]:
     """Per body: its triangles in world coordinates [F, 3, 3] and its index, for transforms [B, 7]."""
-    rot = _rotation(body_q[:, 3:])
+    rot = quat_to_matrix(body_q[:, 3:])
     out = []
     for b, body in enumerate(geometry.bodies):
         v = np.asarray(body.vertices, dtype=np.float64) @ rot[b].T + body_q[b, :3]
@@ -420,7 +407,7 @@ def _draw_muscles_and_eyes(ax, geometry: AnimatGeometry, body_q: np.ndarray, com
     """Muscle paths (blue at command 0 to red at 1) and eyes (dots) projected on the screen axes ``ij``."""
     from matplotlib import colormaps
 
-    rot = _rotation(body_q[:, 3:])
+    rot = quat_to_matrix(body_q[:, 3:])
     cmap = colormaps["coolwarm"]
     for m in geometry.muscles:
         pts = np.array([rot[b] @ np.asarray(x, dtype=np.float64) + body_q[b, :3] for b, x in m.path])

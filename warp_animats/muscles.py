@@ -19,6 +19,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import muscles as muscle_kernels
+from .transforms import quat_rotate
 
 MUSCLE_KINDS = {"spring": 0, "viscoelastic": 1}
 
@@ -133,15 +134,11 @@ def path_lengths(muscles: list[MuscleDef], body_q: np.ndarray) -> np.ndarray:
     """Path length of each muscle (m) for body transforms ``body_q`` [B, 7] (p, quat xyzw) of one animat."""
     out = []
     for m in muscles:
-        pts = [_transform_point(body_q[a.body], np.asarray(a.point, dtype=np.float64)) for a in m.path]
+        pts = [
+            body_q[a.body, :3] + quat_rotate(body_q[a.body, 3:], np.asarray(a.point, dtype=np.float64)) for a in m.path
+        ]
         out.append(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(pts)))
     return np.array(out)
-
-
-def _transform_point(x: np.ndarray, p: np.ndarray) -> np.ndarray:
-    u, w = x[3:6], x[6]
-    t = 2.0 * np.cross(u, p)
-    return x[:3] + p + w * t + np.cross(u, t)
 
 
 @dataclass

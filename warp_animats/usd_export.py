@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .recording import AnimatGeometry, Recording
+from .transforms import quat_to_matrix
 
 #: Keys of the /World customData that the exporter computes (``metadata`` may not set them).
 RESERVED_KEYS = (
@@ -256,24 +257,10 @@ def _validate(geometry: AnimatGeometry, recording: Recording, copies) -> list[in
 # geometry helpers
 
 
-def _rotation(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices [..., 3, 3] (column-vector convention) of unit quaternions (x, y, z, w) [..., 4]."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
 def _gf_rows(body_q: np.ndarray) -> np.ndarray:
     """4x4 matrices [..., 4, 4] in Gf's row-vector convention (``p' = p M``): rows 0-2 are R^T, row 3 the origin."""
     m = np.zeros((*body_q.shape[:-1], 4, 4))
-    m[..., :3, :3] = np.swapaxes(_rotation(body_q[..., 3:]), -1, -2)
+    m[..., :3, :3] = np.swapaxes(quat_to_matrix(body_q[..., 3:]), -1, -2)
     m[..., 3, :3] = body_q[..., :3]
     m[..., 3, 3] = 1.0
     return m
@@ -283,7 +270,7 @@ def _world_points(body_q: np.ndarray, path) -> np.ndarray:
     """World positions [T, N, 3] of body-frame points ``path`` ((body, xyz), ...) for transforms [T, B, 7]."""
     pts = []
     for b, x in path:
-        rot = _rotation(body_q[:, int(b), 3:])
+        rot = quat_to_matrix(body_q[:, int(b), 3:])
         pts.append(body_q[:, int(b), :3] + rot @ np.asarray(x, dtype=np.float64))
     return np.stack(pts, axis=1)
 

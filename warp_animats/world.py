@@ -23,6 +23,7 @@ from .muscles import (
     eval_muscles,
     validate_muscles,
 )
+from .transforms import quat_rotate
 from .water import TriangleArrays, Water, eval_water
 
 #: A force term: ``term(state)`` adds its wrenches to ``state.body_f``.
@@ -154,11 +155,4 @@ class World:
         """World centre of mass of every body, shape [copies, bodies_per_copy, 3], m."""
         q = self.state.body_q.numpy().reshape(self.copies, self.physics.bodies_per_copy, 7)
         com = self.physics.body_com
-        return q[..., :3] + _rotate(q[..., 3:], np.broadcast_to(com, q[..., :3].shape))
-
-
-def _rotate(quat_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotates vectors ``v`` [..., 3] by unit quaternions [..., 4] (x, y, z, w)."""
-    u, w = quat_xyzw[..., :3], quat_xyzw[..., 3:4]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+        return q[..., :3] + quat_rotate(q[..., 3:], np.broadcast_to(com, q[..., :3].shape))
