@@ -509,6 +509,8 @@ def moment_arm(scene, muscle: str, joint: str, angle_deg: float) -> float:
     the sum of those unit forces' moments about the axis. Positive: the muscle turns the joint toward positive
     angles (flexes it).
     """
+    from warp_animats.transforms import quat_rotate
+
     bodies = {b.name: b for b in scene.bodies}
     j = next(x for x in scene.joints if x.name == joint)
     m = next(x for x in scene.muscles if x.name == muscle)
@@ -527,7 +529,7 @@ def moment_arm(scene, muscle: str, joint: str, angle_deg: float) -> float:
     for a in m.path:
         b = bodies[a.body]
         q = np.asarray(b.quaternion, dtype=np.float64)
-        p = np.asarray(b.position, dtype=np.float64) + _rotate(q, np.asarray(a.point, dtype=np.float64))
+        p = np.asarray(b.position, dtype=np.float64) + quat_rotate(q, np.asarray(a.point, dtype=np.float64))
         points.append(anchor + turn @ (p - anchor) if a.body in distal else p)
     arm = 0.0
     for k in range(len(points) - 1):
@@ -539,12 +541,6 @@ def moment_arm(scene, muscle: str, joint: str, angle_deg: float) -> float:
         elif a_in and not b_in:
             arm += float(np.cross(points[k] - anchor, u) @ axis)
     return arm
-
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    u, w = q[:3], q[3]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
 
 
 def knee_diagnostics(settings) -> dict:
