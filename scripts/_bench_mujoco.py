@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from warp_animats.transforms import quat_multiply, quat_rotate
+
 try:
     import mujoco
     from mujoco import rollout as mj_rollout
@@ -46,29 +48,8 @@ def available() -> tuple[bool, str]:
 # MJCF
 
 
-def _qmul(a, b):
-    """Product of quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
-
-
 def _qconj(q):
     return np.array([-q[0], -q[1], -q[2], q[3]])
-
-
-def _qrot(q, v):
-    """Rotates ``v`` by the unit quaternion ``q`` (x, y, z, w)."""
-    u, w = np.asarray(q[:3], dtype=np.float64), float(q[3])
-    t = 2.0 * np.cross(u, v)
-    return np.asarray(v, dtype=np.float64) + w * t + np.cross(u, t)
 
 
 def _vec(v) -> str:
@@ -108,16 +89,16 @@ def fish_mjcf(scene, *, ctrl_limit: float, integrator: str = "implicitfast") -> 
             rel_p, rel_q = p, q
         else:
             pp, pq = pose[parent[i]]
-            rel_p = _qrot(_qconj(pq), p - pp)
-            rel_q = _qmul(_qconj(pq), q)
+            rel_p = quat_rotate(_qconj(pq), p - pp)
+            rel_q = quat_multiply(_qconj(pq), q)
         gravcomp = rho / float(b.density)
         out = [f'{pad}<body name="{b.name}" pos="{_vec(rel_p)}" quat="{_wxyz(rel_q)}" gravcomp="{gravcomp:.9g}">']
         if parent[i] < 0:
             out.append(f'{pad}  <freejoint name="root"/>')
         else:
             j = joint_of[i]
-            anchor = _qrot(_qconj(q), np.asarray(j.anchor, dtype=np.float64) - p)
-            axis = _qrot(_qconj(q), np.asarray(j.axis, dtype=np.float64))
+            anchor = quat_rotate(_qconj(q), np.asarray(j.anchor, dtype=np.float64) - p)
+            axis = quat_rotate(_qconj(q), np.asarray(j.axis, dtype=np.float64))
             axis /= np.linalg.norm(axis)
             lo, hi = j.limits_deg
             out.append(

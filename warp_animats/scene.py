@@ -31,6 +31,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from .muscles import MUSCLE_KINDS
+from .transforms import quat_multiply
 from .water import Water
 
 SCENE_DIR = Path(__file__).resolve().parent.parent / "scenes"
@@ -104,21 +105,8 @@ class BodySpec:
             r = np.zeros(4)
             r[axis] = math.sin(half)
             r[3] = math.cos(half)
-            q = _quat_mul(r, q)
+            q = quat_multiply(r, q)
         return tuple(q)
-
-
-def _quat_mul(a, b):
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
 
 
 @dataclass(frozen=True)
