@@ -37,13 +37,13 @@ EXPERIMENTS = {
 }
 FISH = ("muscle_fish", "direct_fish")
 
-#: The CPU budget (2 cores, well under an hour for 15 runs): the fish get the paper's population and episode with
-#: 30 of its 50 generations; the frog gets the fish's population (10 neurons per subpopulation instead of 500) and
-#: 20 generations instead of 500.
+#: The CPU budget (2 cores, well under an hour for 15 runs at the scenes' 1.25-ms step): the fish get the paper's
+#: population and episode with 20 of its 50 generations; the frog gets the fish's population (10 neurons per
+#: subpopulation instead of 500) and 15 generations instead of 500.
 CPU_BUDGET = {
-    "muscle_fish": {"generations": 30, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
-    "direct_fish": {"generations": 30, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
-    "frog": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+    "muscle_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+    "direct_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+    "frog": {"generations": 15, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
 }
 #: The paper's settings (sections 6.2 and 6.4), for a GPU.
 PAPER_BUDGET = {
@@ -1378,11 +1378,18 @@ def report(results: dict) -> str:
     return "\n".join(L)
 
 
-def timestep_transfer(settings, *, factors=(1, 2, 4)) -> dict:
-    """Each run's best network re-simulated with the physics step divided by 1, 2 and 4 (same control period).
+#: Offsets of the light (m, across the start-light line) for the sensitivity check of ``timestep_transfer``.
+LIGHT_OFFSETS = (1e-5, 1e-3)
+
+
+def timestep_transfer(settings, *, factors=(1, 2, 4), offsets=LIGHT_OFFSETS) -> dict:
+    """Each run's best network re-simulated with the physics step divided by 1, 2 and 4 (same control period), and
+    at the scene's step with the light moved sideways by each of ``offsets``.
 
     Evolution may exploit the first-order error of the time step (see ``scripts/timestep_study.py``); a swim that
-    survives a four times finer step is a property of the model, not of its discretisation.
+    survives a four times finer step is a property of the model, not of its discretisation. The light offsets tell
+    the two apart from plain sensitivity: a closed loop whose fitness changes as much when the light moves by 10 um
+    as when the step is halved is chaotic, and its evolved fitness is partly luck of one trajectory.
     """
     import dataclasses
 
@@ -1397,7 +1404,11 @@ def timestep_transfer(settings, *, factors=(1, 2, 4)) -> dict:
             if not (folder / "best.npz").is_file():
                 continue
             genome, shape, scene, _, _ = load_best(folder)
-            row = {"seed": seed, "fitness": [], "final_fraction": []}
+            row = {"seed": seed, "fitness": [], "final_fraction": [], "offset_fitness": []}
+            for d in offsets:
+                moved = dataclasses.replace(scene, light=tuple(np.add(scene.light, (0.0, d, 0.0))))
+                ev = Evaluator(moved, capacity=1, device="cpu")
+                row["offset_fitness"].append(float(ev.evaluate(genome[None, :], shape=shape).fitness[0]))
             for k in factors:
                 sim = dataclasses.replace(
                     scene.simulation, dt=scene.simulation.dt / k, substeps=scene.simulation.substeps * k
@@ -1408,7 +1419,7 @@ def timestep_transfer(settings, *, factors=(1, 2, 4)) -> dict:
                 row["fitness"].append(float(res.fitness[0]))
                 row["final_fraction"].append(float(res.final_distance[0] / start))
             rows.append(row)
-        out[experiment] = {"factors": list(factors), "runs": rows}
+        out[experiment] = {"factors": list(factors), "offsets": list(offsets), "runs": rows}
     return out
 
 
@@ -1419,8 +1430,11 @@ def transfer_report(transfer: dict) -> list[str]:
         "### Robustness of the evolved swims to the physics time step",
         "",
         "Each best network re-simulated with the scene's step divided by 1, 2 and 4 (the control period unchanged): "
-        "fitness (summed distance) and final distance / start. A swim whose numbers hold at the finer steps is a "
-        "property of the model; one that falls apart was (partly) found in the discretisation error.",
+        "fitness (summed distance) and final distance / start; and the fitness at the scene's step with the light "
+        "moved sideways by a few micrometres and a millimetre. A swim whose numbers hold at the finer steps is a "
+        "property of the model; one that falls apart was (partly) found in the discretisation error - unless it "
+        "falls apart as much when the light moves by micrometres, which says the closed loop is chaotic and its "
+        "evolved fitness partly the luck of one trajectory.",
         "",
     ]
     rows = []
@@ -1432,11 +1446,22 @@ def transfer_report(transfer: dict) -> list[str]:
                     r["seed"],
                     " / ".join(fmt(v, 4) for v in r["fitness"]),
                     " / ".join(fmt(v, 3) for v in r["final_fraction"]),
+                    " / ".join(fmt(v, 4) for v in r.get("offset_fitness", [])) or "-",
                 ]
             )
-    factors = next(iter(transfer.values()))["factors"]
-    dts = " / ".join(f"dt/{k}" for k in factors)
-    L += table(["experiment", "seed", f"fitness at {dts}", f"final distance / start at {dts}"], rows)
+    first = next(iter(transfer.values()))
+    dts = " / ".join(f"dt/{k}" for k in first["factors"])
+    moves = " / ".join(f"{d * 1e3:g} mm" for d in first.get("offsets", []))
+    L += table(
+        [
+            "experiment",
+            "seed",
+            f"fitness at {dts}",
+            f"final distance / start at {dts}",
+            f"fitness with the light moved {moves}",
+        ],
+        rows,
+    )
     return L
 
 

@@ -2,7 +2,9 @@
 """How the fish's distance-to-light curve D(t) depends on the physics time step (the rollout issue's criterion).
 
 Drives the plate fish open-loop with a travelling wave of muscle commands at a fixed control rate and prints, for each
-time step dt, the largest relative deviation of D(t) from a run at dt / 4:
+time step dt, the largest deviation of D(t) from a run at dt / 4 over the episode, relative to the start distance
+D(0) (relative to D(t) itself it would blow up wherever the fish passes close to the light), and the relative
+deviation of the fitness sum_t D(t):
 
     python scripts/timestep_study.py            # default wave, 10 s
 """
@@ -29,6 +31,9 @@ def main(argv=None) -> int:
     p.add_argument("--frequency", type=float, default=1.5, help="wave frequency, Hz (default 1.5)")
     p.add_argument("--lag", type=float, default=1.0, help="phase lag between successive outputs, rad")
     p.add_argument("--iterations", type=int, default=None, help="joint iterations (default: the scene's)")
+    p.add_argument(
+        "--implicit-drag", type=float, default=None, help="theta of the implicit drag, 0-1 (default: the scene's)"
+    )
     args = p.parse_args(argv)
 
     import warp as wp
@@ -50,21 +55,27 @@ def main(argv=None) -> int:
         f"{args.scene}: open-loop wave a={args.amplitude}, f={args.frequency} Hz, lag={args.lag} rad; "
         f"control every {args.control_dt} s, {args.seconds} s"
     )
-    print(f"{'dt (s)':>10} {'substeps':>8} {'fitness':>10} {'final D (m)':>12} {'max |dD|/D vs dt/4':>20}")
+    print(
+        f"{'dt (s)':>10} {'substeps':>8} {'fitness':>10} {'final D (m)':>12} {'max |dD|/D(0) vs dt/4':>22} "
+        f"{'|dF|/F vs dt/4':>15}"
+    )
     rows = []
     for dt in args.dts:
         sub = max(1, round(args.control_dt / dt))
         sim = dataclasses.replace(base.simulation, dt=dt, substeps=sub, episode_seconds=args.seconds)
         if args.iterations is not None:
             sim = dataclasses.replace(sim, joint_iterations=args.iterations)
+        if args.implicit_drag is not None:
+            sim = dataclasses.replace(sim, implicit_drag=args.implicit_drag)
         ev = Evaluator(dataclasses.replace(base, simulation=sim), capacity=1, device="cpu")
         res = ev.evaluate_open_loop(wave, record=[0])
         curves[dt] = res.recording.distance[:, 0]
         rows.append((dt, sub, res.fitness[0], res.final_distance[0]))
     for dt, sub, fit, final in rows:
         ref = next((curves[q] for q in curves if abs(q - dt / 4) < 1e-12), None)
-        dev = f"{np.max(np.abs(curves[dt] - ref) / ref):.4f}" if ref is not None else "-"
-        print(f"{dt:>10.6g} {sub:>8d} {fit:>10.3f} {final:>12.4f} {dev:>20}")
+        dev = f"{np.max(np.abs(curves[dt] - ref)) / ref[0]:.4f}" if ref is not None else "-"
+        dfit = f"{abs(curves[dt].sum() - ref.sum()) / ref.sum():.4f}" if ref is not None else "-"
+        print(f"{dt:>10.6g} {sub:>8d} {fit:>10.3f} {final:>12.4f} {dev:>22} {dfit:>15}")
     return 0
 
 

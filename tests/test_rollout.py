@@ -186,3 +186,35 @@ def test_two_processes_give_the_fitness_of_one(fish_eval, rng):
     np.testing.assert_array_equal(two.fitness, one.fitness)  # copies are independent: bit for bit
     np.testing.assert_array_equal(two.final_distance, one.final_distance)
     assert two.env_steps == one.env_steps
+
+
+def _shifted(scene, dx):
+    """The scene with its animat and light moved by ``dx`` m along x."""
+    off = np.array([dx, 0.0, 0.0])
+    return dataclasses.replace(
+        scene,
+        light=tuple(np.add(scene.light, off)),
+        bodies=tuple(dataclasses.replace(b, position=tuple(np.add(b.position, off))) for b in scene.bodies),
+        joints=tuple(dataclasses.replace(j, anchor=tuple(np.add(j.anchor, off))) for j in scene.joints),
+    )
+
+
+def test_a_swim_does_not_depend_on_where_in_the_world_it_happens():
+    # float32 positions 10 m from the origin are rounded to ~1e-6 m; the hinge solver's XPBD velocity update once
+    # differenced positions before and after the step, so that rounding / dt entered every velocity: at 0.625 ms the
+    # same wave ended 7 % farther from the light 10 m away (1.31 vs 1.22 m over 10 s). Corrections are now summed
+    # apart, and both paths agree to the last few micrometres.
+    base = load_scene("plate_fish")
+    sim = dataclasses.replace(base.simulation, dt=0.000625, substeps=32, episode_seconds=3.0)
+    base = dataclasses.replace(base, simulation=sim)
+
+    def wave(t):
+        return np.array([[0.5 + 0.3 * np.sin(2 * np.pi * 1.5 * t - k) for k in range(3)]])
+
+    paths = []
+    for dx in (0.0, 10.0):
+        ev = Evaluator(_shifted(base, dx), capacity=1, device="cpu")
+        res = ev.evaluate_open_loop(wave, record=[0])
+        paths.append(res.recording.distance[:, 0])
+    # 1e-4 m: float32 rounding of the far copy's positions (~1e-6 m per step) does not accumulate into the path
+    np.testing.assert_allclose(paths[0], paths[1], atol=1e-4)

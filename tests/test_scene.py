@@ -159,6 +159,98 @@ def test_frog_flexors_fold_the_leg_to_its_limits_and_extensors_stretch_it(device
     np.testing.assert_allclose(q2[:3], q2[4:7], atol=1e-2)
 
 
+def _moment_arm(scene, muscle, joint, angle_deg):
+    """Torque per newton of tension of ``muscle`` about ``joint`` (m; positive flexes), that joint at ``angle_deg``.
+
+    The rest pose with the bodies distal to ``joint`` turned about its axis through its anchor; every path segment
+    that crosses the joint pulls its distal end toward its proximal end.
+    """
+    from warp_animats.transforms import quat_rotate
+
+    bodies = {b.name: b for b in scene.bodies}
+    j = next(x for x in scene.joints if x.name == joint)
+    m = next(x for x in scene.muscles if x.name == muscle)
+    distal, grown = {j.child}, True
+    while grown:
+        grown = False
+        for other in scene.joints:
+            if other.parent in distal and other.child not in distal:
+                distal.add(other.child)
+                grown = True
+    anchor = np.asarray(j.anchor, dtype=np.float64)
+    axis = np.asarray(j.axis, dtype=np.float64) / np.linalg.norm(j.axis)
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    a = math.radians(angle_deg)
+    turn = np.eye(3) + math.sin(a) * k + (1.0 - math.cos(a)) * (k @ k)
+    points = []
+    for at in m.path:
+        b = bodies[at.body]
+        p = np.asarray(b.position, dtype=np.float64) + quat_rotate(b.quaternion, np.asarray(at.point, dtype=float))
+        points.append(anchor + turn @ (p - anchor) if at.body in distal else p)
+    arm = 0.0
+    for i in range(len(points) - 1):
+        a_in, b_in = m.path[i].body in distal, m.path[i + 1].body in distal
+        if a_in == b_in:
+            continue
+        tip, base = (points[i + 1], points[i]) if b_in else (points[i], points[i + 1])
+        u = (base - tip) / np.linalg.norm(base - tip)
+        arm += float(np.cross(tip - anchor, u) @ axis)
+    return arm
+
+
+#: (muscle, joint, sign): sign -1 where the muscle must extend the joint, +1 where it must flex it.
+FROG_EXTENSOR_ARMS = (
+    ("hip_extensor", "hip", -1),
+    ("knee_extensor", "knee", -1),
+    ("hip_knee_biarticular", "knee", -1),
+    ("hip_knee_biarticular", "hip", +1),  # rectus-like: it flexes the hip while it extends the knee
+    ("ankle_extensor", "ankle", -1),
+    ("knee_ankle_biarticular", "ankle", -1),
+    ("ankle_toe_biarticular", "ankle", -1),
+)
+
+
+def test_frog_extensors_keep_a_useful_moment_arm_up_to_the_folded_limit():
+    # 5 mm: a quarter of the flexors' largest arms (~19-20 mm), 0.75 mN m at full force. A straight path segment
+    # between points fixed on the two bodies keeps at most ~0.25x the distance of its nearer end from the joint
+    # over a 150 deg sweep, so the knee and ankle extensors insert on ~21 mm levers (5.4 mm at 150 deg); the old
+    # pulleys at the joint gave 1.6-2.1 mm of the wrong (flexing) sign at the fold, and 1.7 mm at the folded hip.
+    min_arm = 0.005
+    scene = load_scene("frog")
+    for muscle, joint, sign in FROG_EXTENSOR_ARMS:
+        upper = next(j.limits_deg[1] for j in scene.joints if j.name == f"{joint}_l")
+        angles = np.arange(0.0, upper + 1e-9, 2.5)  # from stretched to the folded limit (hip 100, knee/ankle 150)
+        left = np.array([_moment_arm(scene, f"{muscle}_l", f"{joint}_l", a) for a in angles])
+        right = np.array([_moment_arm(scene, f"{muscle}_r", f"{joint}_r", a) for a in angles])
+        np.testing.assert_allclose(right, left, atol=1e-9, err_msg=f"{muscle}: the legs are not mirror images")
+        worst = float(np.min(sign * left))
+        at = angles[int(np.argmin(sign * left))]
+        assert worst >= min_arm, f"{muscle} about {joint}: arm {1000 * worst:.1f} mm at {at:g} deg"
+
+
+@pytest.mark.parametrize(
+    ("output", "joint"),
+    [("knee extensor", "knee"), ("hip-knee biarticular", "knee"), ("ankle extensor", "ankle"), ("hip extensor", "hip")],
+)
+def test_frog_extensor_alone_unfolds_a_folded_leg(output, joint, device):
+    scene = load_scene("frog")
+    a = Animat(scene, device=device)
+    outputs = list(scene.controller.outputs)
+    flex = np.zeros(len(outputs))
+    flex[[outputs.index(n) for n in ("hip flexor", "knee flexor", "ankle flexor")]] = 1.0
+    q, _ = _frog_leg_angles(a, flex, seconds=1.0)
+    alone = np.zeros(len(outputs))
+    alone[outputs.index(output)] = 1.0
+    q2, _ = _frog_leg_angles(a, alone, seconds=1.0)
+    for s in "lr":
+        j = scene.joint_index(f"{joint}_{s}")
+        # the fold reaches its limit (within 10 deg: 90 hip, 140 knee and ankle) ...
+        assert q[j] > math.radians(scene.joints[j].limits_deg[1] - 10.0)
+        # ... and the muscle alone brings the joint below 45 deg, under a third of the knee's and ankle's range
+        # (the old pulleys left the knee at its 150 deg limit: their arm flexes it there); measured -5 to -10 deg
+        assert q2[j] < math.radians(45.0), f"{output}: {joint}_{s} still at {math.degrees(q2[j]):.0f} deg"
+
+
 def test_replicated_copies_move_like_a_single_copy(device):
     scene = load_scene("plate_fish")
     one = Animat(scene, copies=1, device=device)

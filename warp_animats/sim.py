@@ -5,9 +5,14 @@ A later move to warp.sim's successor (Newton) touches this module only. Everythi
 conventions below.
 
 Time step, chosen by measurement on the six-plate fish (2-core CPU; figures in the water and rollout issues' notes):
-warp.sim's unconstrained rigid-body step (``Integrator.integrate_bodies``: forces, gravity, gyroscopic term,
-semi-implicit Euler), then the hinges projected Gauss-Seidel style per animat (``kernels/articulation.py``, the
-XPBD scheme of Mueller et al. 2020), then velocities from the change of pose. Why not one of warp.sim's integrators:
+warp.sim's unconstrained rigid-body step (``Integrator.integrate_bodies``: forces, gravity, gyroscopic term, semi-
+implicit Euler), then the hinges projected Gauss-Seidel style per animat (``kernels/articulation.py``, the XPBD
+scheme of Mueller et al. 2020), then the velocities updated by the projection's corrections. The scheme is first
+order: the fish's distance curve moves by 7 % of the start distance from 2.5 ms to 0.625 ms, 3.5 % from 1.25 ms (the
+scenes' step) to 0.3125 ms (``scripts/timestep_study.py``). Explicit drag is not the main error: a linearly implicit
+drag per body (trapezoidal, its 6 x 6 damping matrix per body) doubled it (most likely because a plate's damping is
+set by the whole chain's inertia, not its own); averaging the forces of a predictor step (Heun) gained 20 % for 2x
+the cost. Why not one of warp.sim's integrators:
 
 * ``XPBDIntegrator`` sweeps all joints in parallel (Jacobi) and did not converge on the 6-plate chain: the same
   open-loop swim ended 0.23, 0.31 and 0.28 m along with 4, 8 and 16 iterations (dt = 5 ms), at 1.5-6 ms a step for
@@ -145,6 +150,9 @@ class PhysicsModel:
         hinge_stiffness: Torsional stiffness toward the target, float32 [copies * hinges_per_copy], N m/rad.
         hinge_target: Target angle (set by drives; 0 otherwise), float32 [copies * hinges_per_copy], rad.
         hinge_lambda: Scratch: accumulated drive multipliers of a step, float32 [copies * hinges_per_copy].
+        body_dx: Scratch: summed position corrections of the centre of mass in a step, vec3 [body_count], m.
+        body_inv_inertia_w: Scratch: inverse inertia in world frame at the start of the projection, mat33
+            [body_count], 1/(kg m^2).
         hinge_limit_lower: Host copy of the lower limits, numpy [copies * hinges_per_copy], rad.
         hinge_limit_upper: Host copy of the upper limits, numpy [copies * hinges_per_copy], rad.
     """
@@ -167,6 +175,8 @@ class PhysicsModel:
     hinge_stiffness: wp.array
     hinge_target: wp.array
     hinge_lambda: wp.array
+    body_dx: wp.array
+    body_inv_inertia_w: wp.array
     hinge_limit_lower: np.ndarray
     hinge_limit_upper: np.ndarray
 
@@ -239,7 +249,7 @@ class PhysicsModel:
                     self.config.iterations,
                     float(dt),
                 ],
-                outputs=[self.hinge_lambda, state_out.body_q, state_out.body_qd],
+                outputs=[self.hinge_lambda, self.body_dx, self.body_inv_inertia_w, state_out.body_q, state_out.body_qd],
                 device=self.device,
                 record_cmd=True,
             )
@@ -425,6 +435,8 @@ def build(
         hinge_stiffness=wp.array(stiffness, dtype=float, device=device),
         hinge_target=wp.zeros(nh_all, dtype=float, device=device),
         hinge_lambda=wp.zeros(nh_all, dtype=float, device=device),
+        body_dx=wp.zeros(model.body_count, dtype=wp.vec3, device=device),
+        body_inv_inertia_w=wp.zeros(model.body_count, dtype=wp.mat33, device=device),
         hinge_limit_lower=lower,
         hinge_limit_upper=upper,
     )
