@@ -91,7 +91,8 @@ def _strip_seconds(rows):
 
 @pytest.mark.slow
 def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
-    gens = ["--generations", "4", "--no-usd", "--quiet", *SMALL]
+    # with random start headings: a resume must draw the same starts as the uninterrupted run
+    gens = ["--generations", "4", "--no-usd", "--quiet", "--heading-jitter", "30", *SMALL]
     full = tmp_path / "full"
     assert run_script(*gens, "--out", str(full)).returncode == 0
     killed = tmp_path / "killed"
@@ -117,6 +118,12 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
     assert _strip_seconds(read_log(killed)) == _strip_seconds(read_log(full))
     with np.load(killed / "best.npz") as a, np.load(full / "best.npz") as b:
         np.testing.assert_array_equal(a["genome"], b["genome"])
+    assert json.loads((killed / "config.json").read_text())["run"]["heading_jitter_deg"] == 30.0
+    # and the starts do reach the episodes: the same first generation from the fixed start scores otherwise
+    plain = tmp_path / "plain"
+    fixed = [a for a in gens if a not in ("--heading-jitter", "30")]
+    assert run_script(*fixed, "--generations", "1", "--out", str(plain)).returncode == 0
+    assert read_log(plain)[0]["mean"] != read_log(full)[0]["mean"]
 
 
 @pytest.mark.parametrize(
@@ -125,6 +132,7 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
         (["--scene", "salmon"], "unknown scene 'salmon'"),
         (["--generations", "-3"], "--generations: must be a positive integer"),
         (["--episode-seconds", "0"], "--episode-seconds"),
+        (["--heading-jitter", "-5"], "--heading-jitter: must be between 0 and 180 degrees"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args, message, tmp_path):

@@ -180,12 +180,16 @@ def test_two_processes_give_the_fitness_of_one(fish_eval, rng):
     from warp_animats.parallel import ParallelEvaluator
 
     genomes = rng.uniform(-1.0, 1.0, (5, fish_eval.shape.genome_size))
+    heading = np.radians([10.0, -20.0, 45.0, 0.0, 170.0])
     one = fish_eval.evaluate(genomes)
+    one_turned = fish_eval.evaluate(genomes, start_heading=heading)
     with ParallelEvaluator(fish_eval.scene, capacity=6, workers=2, device="cpu") as par:
         two = par.evaluate(genomes, shape=fish_eval.shape)
+        two_turned = par.evaluate(genomes, shape=fish_eval.shape, start_heading=heading)
     np.testing.assert_array_equal(two.fitness, one.fitness)  # copies are independent: bit for bit
     np.testing.assert_array_equal(two.final_distance, one.final_distance)
     assert two.env_steps == one.env_steps
+    np.testing.assert_array_equal(two_turned.fitness, one_turned.fitness)  # each worker gets its share of starts
 
 
 def _shifted(scene, dx):
@@ -218,3 +222,46 @@ def test_a_swim_does_not_depend_on_where_in_the_world_it_happens():
         paths.append(res.recording.distance[:, 0])
     # 1e-4 m: float32 rounding of the far copy's positions (~1e-6 m per step) does not accumulate into the path
     np.testing.assert_allclose(paths[0], paths[1], atol=1e-4)
+
+
+def test_start_heading_turns_each_copy_about_its_tracked_start_point(fish_eval):
+    from warp_animats.transforms import quat_rotate
+
+    heading = np.array([0.0, 0.5 * np.pi, -0.3, np.pi, 0.1, 0.0])
+    fish_eval.reset(start_heading=heading)
+    w = fish_eval.world
+    nb = w.physics.bodies_per_copy
+    q = w.state.body_q.numpy().reshape(6, nb, 7)
+    rest = fish_eval._rest_q.numpy().reshape(6, nb, 7)
+    pivot = fish_eval.animat.rest_tracked_point()
+    for c, h in enumerate(heading):
+        x_axis = quat_rotate(q[c, :, 3:], np.array([1.0, 0.0, 0.0]))
+        # every plate's x axis turned by h (float32 quaternions: 1e-5)
+        np.testing.assert_allclose(x_axis[:, :2], np.tile([np.cos(h), np.sin(h)], (nb, 1)), atol=1e-5)
+        # positions turned about the vertical through the tracked point: distances to it and heights kept
+        np.testing.assert_allclose(
+            np.linalg.norm(q[c, :, :2] - pivot[:2], axis=1),
+            np.linalg.norm(rest[c, :, :2] - pivot[:2], axis=1),
+            atol=1e-6,
+        )
+        np.testing.assert_allclose(q[c, :, 2], rest[c, :, 2], atol=1e-7)
+    np.testing.assert_allclose(w.hinge_angles(), 0.0, atol=1e-5)  # the pose is turned as a whole
+    fish_eval.reset()  # and back to the scene's start
+    np.testing.assert_array_equal(w.state.body_q.numpy(), fish_eval._rest_q.numpy())
+
+
+def test_start_heading_is_per_copy_and_zero_is_the_fixed_start(fish_eval, rng):
+    genomes = rng.uniform(-1.0, 1.0, (6, fish_eval.shape.genome_size))
+    fixed = fish_eval.evaluate(genomes).fitness
+    np.testing.assert_array_equal(fish_eval.evaluate(genomes, start_heading=np.zeros(6)).fitness, fixed)
+    heading = np.radians([0.0, 30.0, -30.0, 90.0, 0.0, 180.0])
+    turned = fish_eval.evaluate(genomes, start_heading=heading).fitness
+    # copies never interact: the unturned copies keep their fitness bit for bit, a turned one is as alone
+    np.testing.assert_array_equal(turned[[0, 4]], fixed[[0, 4]])
+    single = Evaluator(fish_eval.scene, capacity=1, device="cpu")
+    for i in (1, 3, 5):
+        alone = single.evaluate(genomes[i : i + 1], start_heading=heading[i : i + 1]).fitness[0]
+        assert turned[i] == alone
+    assert not np.allclose(turned[[1, 2, 3, 5]], fixed[[1, 2, 3, 5]])  # it does change the episode
+    with pytest.raises(ValueError, match="start_heading"):
+        fish_eval.evaluate(genomes, start_heading=np.zeros(5))

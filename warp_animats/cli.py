@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from datetime import datetime
@@ -34,6 +35,16 @@ def _positive_float(text: str) -> float:
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, status 2 (argparse's default also prints the usage block)
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _jitter_degrees(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of degrees, got {text!r}") from None
+    if not math.isfinite(value) or not 0.0 <= value <= 180.0:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 180 degrees, got {text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -88,6 +99,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="let ESP remove or add hidden units after repeated stagnation (lesion test)",
     )
+    p.add_argument(
+        "--heading-jitter",
+        type=_jitter_degrees,
+        default=0.0,
+        metavar="DEG",
+        help="start every evaluation with the animat turned by a random angle in [-DEG, DEG] about the vertical, "
+        "so that evolution selects swims that do not hang on one trajectory (default: 0, the paper's fixed start)",
+    )
     p.add_argument("--no-usd", action="store_true", help="do not export the best rollout as USD")
     p.add_argument("--quiet", action="store_true", help="no progress bar; only the final summary line")
     return p
@@ -135,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
                 workers=workers,
                 usd=not args.no_usd,
                 adapt_size=args.adapt_size,
+                heading_jitter_deg=args.heading_jitter,
             )
             stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
             folder = args.out if args.out is not None else Path("runs") / f"{scene.name}-{stamp}"

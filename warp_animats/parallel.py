@@ -44,9 +44,9 @@ def _worker(conn, scene, capacity: int, device: str | None):
         msg = conn.recv()
         if msg is None:
             return
-        genomes, shape, seed = msg
+        genomes, shape, seed, heading = msg
         try:
-            res = ev.evaluate(genomes, seed=seed, shape=NetworkShape(*shape))
+            res = ev.evaluate(genomes, seed=seed, shape=NetworkShape(*shape), start_heading=heading)
             conn.send(("ok", res.fitness, res.failed, res.final_distance, res.env_steps))
         except Exception as e:
             conn.send(("error", f"{type(e).__name__}: {e}"))
@@ -91,8 +91,16 @@ class ParallelEvaluator:
         self.capacity = capacity
         self.build_seconds = time.perf_counter() - t0
 
-    def evaluate(self, genomes: np.ndarray, *, seed: int = 0, shape: NetworkShape | None = None) -> RolloutResult:
-        """Evaluates ``genomes`` [N, G] (N <= capacity), each worker a contiguous share."""
+    def evaluate(
+        self,
+        genomes: np.ndarray,
+        *,
+        seed: int = 0,
+        shape: NetworkShape | None = None,
+        start_heading: np.ndarray | None = None,
+    ) -> RolloutResult:
+        """Evaluates ``genomes`` [N, G] (N <= capacity), each worker a contiguous share (and its share of the
+        optional ``start_heading`` [N], rad; see ``Evaluator.evaluate``)."""
         t0 = time.perf_counter()
         g = np.asarray(genomes, dtype=np.float64)
         n = g.shape[0]
@@ -100,11 +108,18 @@ class ParallelEvaluator:
             raise ValueError("shape is required: the network shape of the genomes")
         if not 1 <= n <= self.capacity:
             raise ValueError(f"genomes holds {n} networks; this evaluator takes 1 to {self.capacity}")
+        if start_heading is not None:
+            start_heading = np.asarray(start_heading, dtype=np.float64)
+            if start_heading.shape != (n,):
+                raise ValueError(
+                    f"start_heading must have shape ({n},), one angle per network, got {start_heading.shape}"
+                )
         bounds, start, used = [], 0, []
         for h in self.handles:
             stop = min(n, start + h.capacity)
             if stop > start:
-                h.conn.send((g[start:stop], (shape.n_inputs, shape.n_hidden, shape.n_outputs), seed))
+                heading = None if start_heading is None else start_heading[start:stop]
+                h.conn.send((g[start:stop], (shape.n_inputs, shape.n_hidden, shape.n_outputs), seed, heading))
                 used.append(h)
                 bounds.append((start, stop))
             start = stop

@@ -27,6 +27,7 @@ from .muscles import eval_drive_targets, eval_muscles
 from .network import NetworkShape
 from .recording import AnimatGeometry, Recording
 from .scene import Scene
+from .transforms import quat_multiply, quat_rotate
 from .water import eval_water
 from .world import eval_hinge_angles
 
@@ -99,6 +100,7 @@ class Evaluator:
         n, d = self.capacity, self.device
         w = self.world
         self._rest_q = wp.clone(w.state.body_q)
+        self._start_q = wp.clone(w.state.body_q)  # one buffer: recorded launches and graphs keep its address
         self._alloc_network(self.shape)
         self.sensors = wp.zeros((n, self.shape.n_inputs), dtype=float, device=d)
         self.x = wp.zeros((n, self.shape.n_inputs), dtype=float, device=d)
@@ -201,7 +203,7 @@ class Evaluator:
         wp.launch(
             rollout_kernels.freeze_failed,
             dim=phys.body_count,
-            inputs=[self.failed, phys.bodies_per_copy, self._rest_q],
+            inputs=[self.failed, phys.bodies_per_copy, self._start_q],
             outputs=[w.state.body_q, w.state.body_qd],
             device=self.device,
         )
@@ -234,12 +236,22 @@ class Evaluator:
 
     # -- episodes --------------------------------------------------------------------------------------------------
 
-    def reset(self, *, seed: int = 0) -> None:
-        """Puts every copy at its rest pose, at rest, with zero hidden state and fitness."""
+    def reset(self, *, seed: int = 0, start_heading: np.ndarray | None = None) -> None:
+        """Puts every copy at its start pose, at rest, with zero hidden state and fitness.
+
+        Args:
+            seed: Episode seed (recorded; the shipped scenes are deterministic).
+            start_heading: Optional turn of each copy's start pose about the vertical through its tracked start
+                point, rad, shape [capacity] (None: every copy at the scene's rest pose).
+        """
         w = self.world
-        wp.copy(w.state.body_q, self._rest_q)
+        if start_heading is None:
+            wp.copy(self._start_q, self._rest_q)
+        else:
+            self._start_q.assign(self._turned_rest_pose(start_heading))
+        wp.copy(w.state.body_q, self._start_q)
         w.state.body_qd.zero_()
-        w._next.body_q.assign(self._rest_q)
+        wp.copy(w._next.body_q, self._start_q)
         w._next.body_qd.zero_()
         self.hidden.zero_()
         self.hidden_next.zero_()
@@ -248,6 +260,22 @@ class Evaluator:
         w.command.fill_(0.5)
         self._track(accumulate=False)
 
+    def _turned_rest_pose(self, start_heading: np.ndarray) -> np.ndarray:
+        """The rest pose of every copy turned by its heading about the vertical through the tracked start point."""
+        a = np.zeros(self.capacity)
+        h = np.asarray(start_heading, dtype=np.float64).reshape(-1)
+        a[: h.size] = h
+        nb = self.world.physics.bodies_per_copy
+        q = self._rest_q.numpy().astype(np.float64).reshape(self.capacity, nb, 7)
+        pivot = self.animat.rest_tracked_point().astype(np.float64)
+        turn = np.zeros((self.capacity, 1, 4))
+        turn[:, 0, 2] = np.sin(0.5 * a)
+        turn[:, 0, 3] = np.cos(0.5 * a)
+        turn = np.broadcast_to(turn, q[..., 3:].shape)
+        pos = pivot + quat_rotate(turn, q[..., :3] - pivot)
+        rot = np.moveaxis(quat_multiply(np.moveaxis(turn, -1, 0), np.moveaxis(q[..., 3:], -1, 0)), 0, -1)
+        return np.concatenate([pos, rot], axis=-1).reshape(-1, 7).astype(np.float32)
+
     def evaluate(
         self,
         genomes: np.ndarray,
@@ -255,6 +283,7 @@ class Evaluator:
         seed: int = 0,
         shape: NetworkShape | None = None,
         record: list[int] | np.ndarray | None = None,
+        start_heading: np.ndarray | None = None,
     ) -> RolloutResult:
         """Runs one episode for every network and returns their fitness.
 
@@ -265,6 +294,9 @@ class Evaluator:
             shape: Network shape if it differs from the scene's (ESP may change the hidden units).
             record: Indices of networks whose rollouts are recorded per control step (None: nothing recorded, and
                 no memory grows with N).
+            start_heading: Optional start heading of each network's animat, rad, shape [N]: its rest pose turned
+                about the vertical through the tracked start point (the start distance to the light is kept).
+                Evaluating over varied starts makes evolution select swims that do not hang on one trajectory.
 
         Returns:
             The fitness per network and, if asked, the recording.
@@ -292,8 +324,15 @@ class Evaluator:
         rec = None if record is None else np.asarray(record, dtype=np.int64)
         if rec is not None and (rec.ndim != 1 or np.any(rec < 0) or np.any(rec >= n)):
             raise ValueError(f"record must list network indices in 0..{n - 1}, got {record!r}")
+        if start_heading is not None:
+            start_heading = np.asarray(start_heading, dtype=np.float64)
+            if start_heading.shape != (n,) or not np.all(np.isfinite(start_heading)):
+                raise ValueError(
+                    f"start_heading must hold one finite angle (rad) per network, shape ({n},), got "
+                    f"{start_heading.shape if start_heading.size != n else 'non-finite values'}"
+                )
 
-        return self._episode(n, rec, seed, None)
+        return self._episode(n, rec, seed, None, start_heading)
 
     def evaluate_open_loop(
         self,
@@ -319,11 +358,11 @@ class Evaluator:
         rec = None if record is None else np.asarray(record, dtype=np.int64)
         if rec is not None and (rec.ndim != 1 or np.any(rec < 0) or np.any(rec >= count)):
             raise ValueError(f"record must list copy indices in 0..{count - 1}, got {record!r}")
-        return self._episode(count, rec, seed, command_fn)
+        return self._episode(count, rec, seed, command_fn, None)
 
-    def _episode(self, n, rec, seed, command_fn) -> RolloutResult:
+    def _episode(self, n, rec, seed, command_fn, start_heading) -> RolloutResult:
         t0 = time.perf_counter()
-        self.reset(seed=seed)
+        self.reset(seed=seed, start_heading=start_heading)
         steps = self.scene.simulation.control_steps
         samples = _Sampler(self, rec, steps) if rec is not None else None
         if samples is not None:

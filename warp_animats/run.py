@@ -12,6 +12,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 import os
 import platform
 import sys
@@ -68,6 +69,9 @@ class RunConfig:
         workers: Evaluation processes.
         usd: Whether to export the best rollout as USD.
         adapt_size: ESP's lesion-based change of the number of hidden units.
+        heading_jitter_deg: Each evaluation starts with the animat turned about the vertical by a random angle in
+            [-J, J] degrees (drawn from the run's seed and the evaluation count, so a resume draws the same); 0: the
+            scene's fixed start, as in the paper. The best network's recorded rollout uses the fixed start.
     """
 
     scene: str
@@ -82,6 +86,12 @@ class RunConfig:
     workers: int
     usd: bool = True
     adapt_size: bool = False
+    heading_jitter_deg: float = 0.0
+
+    def __post_init__(self):
+        j = self.heading_jitter_deg
+        if isinstance(j, bool) or not isinstance(j, (int, float)) or not math.isfinite(j) or not 0.0 <= j <= 180.0:
+            raise ValueError(f"RunConfig.heading_jitter_deg must be a number of degrees in [0, 180], got {j!r}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -256,6 +266,15 @@ class Run:
 
         return Evaluator(self.scene, capacity=capacity, device=self.cfg.device)
 
+    def _start_headings(self, state, n: int) -> np.ndarray | None:
+        """Start headings (rad) of the ``n`` networks asked from ``state``, from the seed and the evaluations
+        before them (a resume draws the same); None without jitter."""
+        j = self.cfg.heading_jitter_deg
+        if j <= 0.0:
+            return None
+        rng = np.random.default_rng([int(self.cfg.seed), 0x5A17, int(state.evaluations)])
+        return np.radians(rng.uniform(-j, j, n))
+
     def evolve(self) -> None:
         """Evolves until the configured number of generations; checkpoints after every generation."""
         done = len(self.rows)
@@ -276,7 +295,8 @@ class Run:
             t_gen = time.perf_counter()
             while len(self.rows) < self.cfg.generations:
                 genomes, state = self.esp.ask(self.state)
-                res = ev.evaluate(genomes, seed=self.cfg.seed, shape=state.shape)
+                heading = self._start_headings(self.state, len(genomes))
+                res = ev.evaluate(genomes, seed=self.cfg.seed, shape=state.shape, start_heading=heading)
                 state, info = self.esp.tell(state, res.fitness)
                 self.state = state
                 self.totals["env_steps"] += int(res.env_steps)
