@@ -242,7 +242,7 @@ class Evaluator:
         Args:
             seed: Episode seed (recorded; the shipped scenes are deterministic).
             start_heading: Optional turn of each copy's start pose about the vertical through its tracked start
-                point, rad, shape [capacity] (None: every copy at the scene's rest pose).
+                point, rad, shape [<= capacity] (missing and None: the scene's rest pose).
         """
         w = self.world
         if start_heading is None:
@@ -326,11 +326,12 @@ class Evaluator:
             raise ValueError(f"record must list network indices in 0..{n - 1}, got {record!r}")
         if start_heading is not None:
             start_heading = np.asarray(start_heading, dtype=np.float64)
-            if start_heading.shape != (n,) or not np.all(np.isfinite(start_heading)):
+            if start_heading.shape != (n,):
                 raise ValueError(
-                    f"start_heading must hold one finite angle (rad) per network, shape ({n},), got "
-                    f"{start_heading.shape if start_heading.size != n else 'non-finite values'}"
+                    f"start_heading must have shape ({n},), one angle (rad) per network, got {start_heading.shape}"
                 )
+            if not np.all(np.isfinite(start_heading)):
+                raise ValueError("start_heading must hold finite angles (rad), got NaN or inf")
 
         return self._episode(n, rec, seed, None, start_heading)
 
