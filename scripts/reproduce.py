@@ -134,6 +134,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="override every experiment's generations (a quick check, not the reproduction; scale 'custom')",
     )
     p.add_argument("--episode-seconds", type=float, default=None, help="override the episode length (scale 'custom')")
+    p.add_argument(
+        "--heading-jitter",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="evolve with every evaluation's start turned by a random angle in [-DEG, DEG] (run_esp.py's option; "
+        "the measures still use the fixed start); scale 'cpu-jitterDEG' with its own folders and report markers",
+    )
     p.add_argument("--progress", action="store_true", help="show each run's progress bar")
     p.add_argument("--skip-runs", action="store_true", help="do not evolve: report the finished runs only")
     return p
@@ -153,20 +161,28 @@ def resolve_settings(args) -> dict:
                 v["generations"] = int(args.generations)
             if args.episode_seconds is not None:
                 v["episode_seconds"] = float(args.episode_seconds)
+    jitter = float(args.heading_jitter)
+    if not math.isfinite(jitter) or not 0.0 <= jitter <= 180.0:
+        raise SystemExit(f"reproduce.py: error: --heading-jitter must be between 0 and 180 degrees, got {jitter:g}")
     device = args.device or ("cpu" if scale == "cpu" else str(wp.get_device()))
     dev = wp.get_device(device)
     workers = args.workers or (1 if dev.is_cuda else max(1, min(2, os.cpu_count() or 1)))
     default_out = {"cpu": "runs/reproduce", "paper": "runs/reproduce-paper", "custom": "runs/reproduce-custom"}[scale]
+    default_docs = {"cpu": ROOT / "docs/experiments", "paper": ROOT / "docs/experiments/paper-scale"}.get(scale)
+    if jitter > 0.0:
+        tag = f"jitter{jitter:g}"
+        default_out = f"{default_out}-{tag}"
+        default_docs = None if default_docs is None else default_docs / tag
+        scale = f"{scale}-{tag}"
     out = args.out if args.out is not None else Path(default_out)
     if args.docs is not None:
         docs = args.docs
     else:
-        docs = {"cpu": ROOT / "docs/experiments", "paper": ROOT / "docs/experiments/paper-scale"}.get(
-            scale, out / "report"
-        )
+        docs = default_docs if default_docs is not None else out / "report"
     markdown = args.markdown if str(args.markdown) not in ("", ".") else None
     return {
         "scale": scale,
+        "heading_jitter_deg": jitter,
         "budget": budget,
         "device": str(dev),
         "workers": int(workers),
@@ -188,8 +204,10 @@ def shown_path(path: Path) -> str:
 
 def command_line(settings) -> str:
     parts = ["python scripts/reproduce.py"]
-    if settings["scale"] == "paper":
+    if settings["scale"].startswith("paper"):
         parts.append("--paper-scale")
+    if settings.get("heading_jitter_deg", 0.0) > 0.0:
+        parts.append(f"--heading-jitter {settings['heading_jitter_deg']:g}")
     return " ".join(parts)
 
 
@@ -216,6 +234,7 @@ def run_config(experiment: str, seed: int, settings):
         episode_seconds=b["episode_seconds"],
         workers=settings["workers"],
         usd=False,
+        heading_jitter_deg=settings.get("heading_jitter_deg", 0.0),
     )
 
 
@@ -741,7 +760,7 @@ def verdicts(runs: dict, base: dict) -> dict:
     for e in FISH:
         if e not in runs or not runs[e] or e not in base:
             continue
-        fit = [r["summary"]["best_fitness"] for r in runs[e]]
+        fit = [fixed_start_fitness(r) for r in runs[e]]
         rnd = [v for v in base[e]["random"]["fitness"] if v is not None and math.isfinite(v)]
         wave = base[e]["wave"]["best_fitness"]
         out[f"{e}_vs_baselines"] = {
@@ -779,8 +798,15 @@ def _figure(width, height):
     return fig
 
 
+def fixed_start_fitness(run) -> float:
+    """The best network's fitness from the scene's fixed start (its recorded rollout). Without heading jitter it is
+    ESP's best fitness; with jitter ESP's best is the luckiest episode at a random start, not comparable."""
+    s = run["summary"]
+    return float(s.get("best_fitness_rerun", s["best_fitness"]))
+
+
 def best_run(runs_of_experiment):
-    return min(runs_of_experiment, key=lambda r: r["summary"]["best_fitness"])
+    return min(runs_of_experiment, key=fixed_start_fitness)
 
 
 def _mark_arrival(ax, rec) -> None:
@@ -1373,7 +1399,8 @@ def report(results: dict) -> str:
     ]
     L += transfer_report(results.get("timestep_transfer", {}))
     L += ["### Figures (in `" + s["docs"] + "`)", ""]
-    L += [f"- `{name}`: {text}." for name, text in figures]
+    docs = ROOT / s["docs"] if not Path(s["docs"]).is_absolute() else Path(s["docs"])
+    L += [f"- `{name}`: {text}." for name, text in figures if (docs / name).is_file()]
     L.append("")
     return "\n".join(L)
 
