@@ -512,56 +512,6 @@ ARM_PAIRS = (
 )
 
 
-def _rotation(axis, angle: float) -> np.ndarray:
-    a = np.asarray(axis, dtype=np.float64)
-    a = a / np.linalg.norm(a)
-    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
-
-
-def moment_arm(scene, muscle: str, joint: str, angle_deg: float) -> float:
-    """Torque per newton of tension (m) that ``muscle`` exerts about ``joint`` with that joint at ``angle_deg``.
-
-    Kinematics of the rest pose with only ``joint`` turned: the bodies distal to it are rotated by ``angle_deg``
-    about its axis through its anchor (a positive angle is the scene's positive joint angle, flexion for the frog).
-    Every path segment between a proximal and a distal body pulls its distal end toward its other end; the arm is
-    the sum of those unit forces' moments about the axis. Positive: the muscle turns the joint toward positive
-    angles (flexes it).
-    """
-    from warp_animats.transforms import quat_rotate
-
-    bodies = {b.name: b for b in scene.bodies}
-    j = next(x for x in scene.joints if x.name == joint)
-    m = next(x for x in scene.muscles if x.name == muscle)
-    distal = {j.child}
-    grown = True
-    while grown:
-        grown = False
-        for other in scene.joints:
-            if other.parent in distal and other.child not in distal:
-                distal.add(other.child)
-                grown = True
-    anchor = np.asarray(j.anchor, dtype=np.float64)
-    axis = np.asarray(j.axis, dtype=np.float64) / np.linalg.norm(j.axis)
-    turn = _rotation(axis, math.radians(angle_deg))
-    points = []
-    for a in m.path:
-        b = bodies[a.body]
-        q = np.asarray(b.quaternion, dtype=np.float64)
-        p = np.asarray(b.position, dtype=np.float64) + quat_rotate(q, np.asarray(a.point, dtype=np.float64))
-        points.append(anchor + turn @ (p - anchor) if a.body in distal else p)
-    arm = 0.0
-    for k in range(len(points) - 1):
-        d = points[k + 1] - points[k]
-        u = d / np.linalg.norm(d)
-        a_in, b_in = m.path[k].body in distal, m.path[k + 1].body in distal
-        if b_in and not a_in:
-            arm += float(np.cross(points[k + 1] - anchor, -u) @ axis)
-        elif a_in and not b_in:
-            arm += float(np.cross(points[k] - anchor, u) @ axis)
-    return arm
-
-
 def knee_diagnostics(settings) -> dict:
     """Can the frog's muscles unfold a folded knee? Moment arms from the scene, and an open-loop check.
 
@@ -569,6 +519,7 @@ def knee_diagnostics(settings) -> dict:
     alone (none, the knee extensor, or the hip-knee biarticular muscle) for 1 s. Reported: the left knee angle at
     the end of the fold and at the end.
     """
+    from warp_animats.muscles import moment_arm
     from warp_animats.rollout import Evaluator
     from warp_animats.run import scene_with_episode
 

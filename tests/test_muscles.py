@@ -398,3 +398,27 @@ def test_via_point_off_the_chain_is_rejected(device):
     )
     with pytest.raises(ValueError, match=r"muscle 'm'.*via point path\[1\].*not between"):
         World(bodies, hinges, muscles=[bad], command_count=1, device=device)
+
+
+def test_moment_arm_of_a_straight_muscle_across_a_hinge_is_its_offset():
+    from warp_animats.muscles import moment_arm
+    from warp_animats.scene import load_scene
+
+    # pair a runs from plate 2's centre to plate 3's, 8 mm to the side of the yaw hinge j2 between them: at 0 deg
+    # the line is parallel to the plates, so the arm is the offset, -8 mm on the +y side (it turns j2 negative)
+    # and +8 mm on the -y side; turned by 30 deg the line tilts and the arm shrinks on the side that shortens
+    fish = load_scene("plate_fish")
+    assert moment_arm(fish, "pair_a_act", "j2", 0.0) == pytest.approx(-0.008, abs=1e-12)
+    assert moment_arm(fish, "pair_a_pas", "j2", 0.0) == pytest.approx(0.008, abs=1e-12)
+    # closed form at 30 deg: distal point q = anchor + R(30) (p - anchor), unit pull toward the proximal point
+    a = np.radians(30.0)
+    anchor, p_prox, p_dist = np.array([-0.06, 0.0]), np.array([-0.04, 0.008]), np.array([-0.08, 0.008])
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    q = anchor + rot @ (p_dist - anchor)
+    u = (p_prox - q) / np.linalg.norm(p_prox - q)
+    r = q - anchor
+    assert moment_arm(fish, "pair_a_act", "j2", 30.0) == pytest.approx(r[0] * u[1] - r[1] * u[0], rel=1e-9)
+    # the muscle does not cross j4: no arm there
+    assert moment_arm(fish, "pair_a_act", "j4", 20.0) == 0.0
+    with pytest.raises(ValueError, match="no muscle 'salmon'"):
+        moment_arm(fish, "salmon", "j2", 0.0)

@@ -10,6 +10,7 @@ import pytest
 
 from tests.water_reference import rotate
 from warp_animats.animat import Animat
+from warp_animats.muscles import moment_arm
 from warp_animats.scene import SceneError, available_scenes, load_scene, parse_scene
 
 if sys.version_info >= (3, 11):
@@ -159,45 +160,6 @@ def test_frog_flexors_fold_the_leg_to_its_limits_and_extensors_stretch_it(device
     np.testing.assert_allclose(q2[:3], q2[4:7], atol=1e-2)
 
 
-def _moment_arm(scene, muscle, joint, angle_deg):
-    """Torque per newton of tension of ``muscle`` about ``joint`` (m; positive flexes), that joint at ``angle_deg``.
-
-    The rest pose with the bodies distal to ``joint`` turned about its axis through its anchor; every path segment
-    that crosses the joint pulls its distal end toward its proximal end.
-    """
-    from warp_animats.transforms import quat_rotate
-
-    bodies = {b.name: b for b in scene.bodies}
-    j = next(x for x in scene.joints if x.name == joint)
-    m = next(x for x in scene.muscles if x.name == muscle)
-    distal, grown = {j.child}, True
-    while grown:
-        grown = False
-        for other in scene.joints:
-            if other.parent in distal and other.child not in distal:
-                distal.add(other.child)
-                grown = True
-    anchor = np.asarray(j.anchor, dtype=np.float64)
-    axis = np.asarray(j.axis, dtype=np.float64) / np.linalg.norm(j.axis)
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    a = math.radians(angle_deg)
-    turn = np.eye(3) + math.sin(a) * k + (1.0 - math.cos(a)) * (k @ k)
-    points = []
-    for at in m.path:
-        b = bodies[at.body]
-        p = np.asarray(b.position, dtype=np.float64) + quat_rotate(b.quaternion, np.asarray(at.point, dtype=float))
-        points.append(anchor + turn @ (p - anchor) if at.body in distal else p)
-    arm = 0.0
-    for i in range(len(points) - 1):
-        a_in, b_in = m.path[i].body in distal, m.path[i + 1].body in distal
-        if a_in == b_in:
-            continue
-        tip, base = (points[i + 1], points[i]) if b_in else (points[i], points[i + 1])
-        u = (base - tip) / np.linalg.norm(base - tip)
-        arm += float(np.cross(tip - anchor, u) @ axis)
-    return arm
-
-
 #: (muscle, joint, sign): sign -1 where the muscle must extend the joint, +1 where it must flex it.
 FROG_EXTENSOR_ARMS = (
     ("hip_extensor", "hip", -1),
@@ -220,8 +182,8 @@ def test_frog_extensors_keep_a_useful_moment_arm_up_to_the_folded_limit():
     for muscle, joint, sign in FROG_EXTENSOR_ARMS:
         upper = next(j.limits_deg[1] for j in scene.joints if j.name == f"{joint}_l")
         angles = np.arange(0.0, upper + 1e-9, 2.5)  # from stretched to the folded limit (hip 100, knee/ankle 150)
-        left = np.array([_moment_arm(scene, f"{muscle}_l", f"{joint}_l", a) for a in angles])
-        right = np.array([_moment_arm(scene, f"{muscle}_r", f"{joint}_r", a) for a in angles])
+        left = np.array([moment_arm(scene, f"{muscle}_l", f"{joint}_l", a) for a in angles])
+        right = np.array([moment_arm(scene, f"{muscle}_r", f"{joint}_r", a) for a in angles])
         np.testing.assert_allclose(right, left, atol=1e-9, err_msg=f"{muscle}: the legs are not mirror images")
         worst = float(np.min(sign * left))
         at = angles[int(np.argmin(sign * left))]

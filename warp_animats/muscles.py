@@ -336,3 +336,55 @@ def eval_drive_targets(drives: DriveArrays, command: wp.array, hinge_target: wp.
         outputs=[hinge_target],
         device=hinge_target.device,
     )
+
+
+def moment_arm(scene, muscle: str, joint: str, angle_deg: float) -> float:
+    """Torque per newton of tension (m) that ``muscle`` exerts about ``joint`` with that joint at ``angle_deg``.
+
+    Kinematics of the scene's rest pose with only ``joint`` turned: the bodies distal to it are rotated by
+    ``angle_deg`` about its axis through its anchor (a positive angle is the scene's positive joint angle, flexion
+    for the frog). Every path segment between a proximal and a distal body pulls its distal end toward its other
+    end; the arm is the sum of those unit forces' moments about the axis. Positive: the muscle turns the joint toward
+    positive angles.
+
+    Args:
+        scene: A loaded scene (``warp_animats.scene.Scene``).
+        muscle: Name of one of its muscles.
+        joint: Name of one of its joints.
+        angle_deg: Angle of that joint, degrees.
+    """
+    bodies = {b.name: b for b in scene.bodies}
+    j = next((x for x in scene.joints if x.name == joint), None)
+    m = next((x for x in scene.muscles if x.name == muscle), None)
+    if j is None or m is None:
+        missing = f"joint '{joint}'" if j is None else f"muscle '{muscle}'"
+        raise ValueError(f"scene '{scene.name}' has no {missing}")
+    distal = {j.child}
+    grown = True
+    while grown:
+        grown = False
+        for other in scene.joints:
+            if other.parent in distal and other.child not in distal:
+                distal.add(other.child)
+                grown = True
+    anchor = np.asarray(j.anchor, dtype=np.float64)
+    axis = np.asarray(j.axis, dtype=np.float64) / np.linalg.norm(j.axis)
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    a = math.radians(angle_deg)
+    turn = np.eye(3) + math.sin(a) * k + (1.0 - math.cos(a)) * (k @ k)
+    points = []
+    for at in m.path:
+        b = bodies[at.body]
+        p = np.asarray(b.position, dtype=np.float64) + quat_rotate(
+            np.asarray(b.quaternion, dtype=np.float64), np.asarray(at.point, dtype=np.float64)
+        )
+        points.append(anchor + turn @ (p - anchor) if at.body in distal else p)
+    arm = 0.0
+    for i in range(len(points) - 1):
+        a_in, b_in = m.path[i].body in distal, m.path[i + 1].body in distal
+        if a_in == b_in:
+            continue
+        tip, base = (points[i + 1], points[i]) if b_in else (points[i], points[i + 1])
+        u = (base - tip) / np.linalg.norm(base - tip)
+        arm += float(np.cross(tip - anchor, u) @ axis)
+    return arm
