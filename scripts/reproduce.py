@@ -86,6 +86,8 @@ MARK_END = "<!-- END reproduce.py {scale} -->"
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from warp_animats.cli import jitter_degrees
+
     p = argparse.ArgumentParser(
         prog="reproduce.py",
         description="Reproduce the paper's section-6 claims: evolve the muscle fish, the direct-control fish and "
@@ -136,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episode-seconds", type=float, default=None, help="override the episode length (scale 'custom')")
     p.add_argument(
         "--heading-jitter",
-        type=float,
+        type=jitter_degrees,
         default=0.0,
         metavar="DEG",
         help="evolve with every evaluation's start turned by a random angle in [-DEG, DEG] (run_esp.py's option; "
@@ -162,8 +164,6 @@ def resolve_settings(args) -> dict:
             if args.episode_seconds is not None:
                 v["episode_seconds"] = float(args.episode_seconds)
     jitter = float(args.heading_jitter)
-    if not math.isfinite(jitter) or not 0.0 <= jitter <= 180.0:
-        raise SystemExit(f"reproduce.py: error: --heading-jitter must be between 0 and 180 degrees, got {jitter:g}")
     device = args.device or ("cpu" if scale == "cpu" else str(wp.get_device()))
     dev = wp.get_device(device)
     workers = args.workers or (1 if dev.is_cuda else max(1, min(2, os.cpu_count() or 1)))
@@ -1369,10 +1369,8 @@ def timestep_transfer(settings, *, factors=(1, 2, 4), offsets=LIGHT_OFFSETS) -> 
     the two apart from plain sensitivity: a closed loop whose fitness changes as much when the light moves by 10 um
     as when the step is halved is chaotic, and its evolved fitness is partly luck of one trajectory.
     """
-    import dataclasses
-
     from warp_animats.rollout import Evaluator
-    from warp_animats.run import load_best
+    from warp_animats.run import load_best, scene_with_light_moved, scene_with_step_divided
 
     out = {}
     for experiment in settings["experiments"]:
@@ -1384,14 +1382,10 @@ def timestep_transfer(settings, *, factors=(1, 2, 4), offsets=LIGHT_OFFSETS) -> 
             genome, shape, scene, _, _ = load_best(folder)
             row = {"seed": seed, "fitness": [], "final_fraction": [], "offset_fitness": []}
             for d in offsets:
-                moved = dataclasses.replace(scene, light=tuple(np.add(scene.light, (0.0, d, 0.0))))
-                ev = Evaluator(moved, capacity=1, device="cpu")
+                ev = Evaluator(scene_with_light_moved(scene, (0.0, d, 0.0)), capacity=1, device="cpu")
                 row["offset_fitness"].append(float(ev.evaluate(genome[None, :], shape=shape).fitness[0]))
             for k in factors:
-                sim = dataclasses.replace(
-                    scene.simulation, dt=scene.simulation.dt / k, substeps=scene.simulation.substeps * k
-                )
-                ev = Evaluator(dataclasses.replace(scene, simulation=sim), capacity=1, device="cpu")
+                ev = Evaluator(scene_with_step_divided(scene, k), capacity=1, device="cpu")
                 res = ev.evaluate(genome[None, :], shape=shape)
                 start = float(np.linalg.norm(np.asarray(scene.light) - ev.animat.rest_tracked_point()))
                 row["fitness"].append(float(res.fitness[0]))

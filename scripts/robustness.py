@@ -10,7 +10,6 @@ Evolving with ``run_esp.py --heading-jitter DEG`` selects swims that hold under 
 """
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -30,7 +29,7 @@ def main(argv=None) -> int:
 
     wp.config.quiet = True
     from warp_animats.rollout import Evaluator
-    from warp_animats.run import RunError, load_best
+    from warp_animats.run import RunError, load_best, scene_with_light_moved, scene_with_step_divided
 
     try:
         genome, shape, scene, cfg, fitness = load_best(args.folder)
@@ -51,13 +50,12 @@ def main(argv=None) -> int:
     )
     rows = [("the scene's fixed start", base, base_final)]
     for d in LIGHT_OFFSETS_M:
-        moved = dataclasses.replace(scene, light=tuple(np.add(scene.light, (0.0, d, 0.0))))
-        rows.append((f"light moved {d * 1e3:+g} mm sideways", *run(moved)))
+        rows.append((f"light moved {d * 1e3:+g} mm sideways", *run(scene_with_light_moved(scene, (0.0, d, 0.0)))))
     for h in HEADINGS_DEG:
         rows.append((f"start turned {h:+g} deg", *run(scene, h)))
     for k in STEP_DIVISORS:
-        sim = dataclasses.replace(scene.simulation, dt=scene.simulation.dt / k, substeps=scene.simulation.substeps * k)
-        rows.append((f"physics step / {k} ({sim.dt * 1e3:g} ms)", *run(dataclasses.replace(scene, simulation=sim))))
+        finer = scene_with_step_divided(scene, k)
+        rows.append((f"physics step / {k} ({finer.simulation.dt * 1e3:g} ms)", *run(finer)))
     print(f"{'change':<36} {'fitness':>9} {'vs fixed start':>15} {'final distance (m)':>19}")
     for name, fit, final in rows:
         print(f"{name:<36} {fit:>9.1f} {fit / base - 1.0:>+14.0%} {final:>19.3f}")

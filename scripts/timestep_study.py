@@ -31,9 +31,6 @@ def main(argv=None) -> int:
     p.add_argument("--frequency", type=float, default=1.5, help="wave frequency, Hz (default 1.5)")
     p.add_argument("--lag", type=float, default=1.0, help="phase lag between successive outputs, rad")
     p.add_argument("--iterations", type=int, default=None, help="joint iterations (default: the scene's)")
-    p.add_argument(
-        "--implicit-drag", type=float, default=None, help="theta of the implicit drag, 0-1 (default: the scene's)"
-    )
     args = p.parse_args(argv)
 
     import warp as wp
@@ -65,8 +62,6 @@ def main(argv=None) -> int:
         sim = dataclasses.replace(base.simulation, dt=dt, substeps=sub, episode_seconds=args.seconds)
         if args.iterations is not None:
             sim = dataclasses.replace(sim, joint_iterations=args.iterations)
-        if args.implicit_drag is not None:
-            sim = dataclasses.replace(sim, implicit_drag=args.implicit_drag)
         ev = Evaluator(dataclasses.replace(base, simulation=sim), capacity=1, device="cpu")
         res = ev.evaluate_open_loop(wave, record=[0])
         curves[dt] = res.recording.distance[:, 0]

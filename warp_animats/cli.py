@@ -37,7 +37,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _jitter_degrees(text: str) -> float:
+def jitter_degrees(text: str) -> float:
+    """argparse type of ``--heading-jitter``: degrees in [0, 180]."""
     try:
         value = float(text)
     except ValueError:
@@ -101,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--heading-jitter",
-        type=_jitter_degrees,
+        type=jitter_degrees,
         default=0.0,
         metavar="DEG",
         help="start every evaluation with the animat turned by a random angle in [-DEG, DEG] about the vertical, "

@@ -143,6 +143,17 @@ def scene_with_episode(scene: Scene, seconds: float) -> Scene:
     return dataclasses.replace(scene, simulation=dataclasses.replace(scene.simulation, episode_seconds=seconds))
 
 
+def scene_with_step_divided(scene: Scene, k: int) -> Scene:
+    """The scene with its physics step divided by ``k`` and ``k`` times the substeps (same control period)."""
+    sim = scene.simulation
+    return dataclasses.replace(scene, simulation=dataclasses.replace(sim, dt=sim.dt / k, substeps=sim.substeps * k))
+
+
+def scene_with_light_moved(scene: Scene, offset) -> Scene:
+    """The scene with its light moved by ``offset`` (3 numbers, m, world frame)."""
+    return dataclasses.replace(scene, light=tuple(float(v) for v in np.add(scene.light, offset)))
+
+
 def load_run_scene(folder: Path, cfg: RunConfig) -> Scene:
     """The scene as it was run (the copy in the results folder), with the run's episode length."""
     text = (folder / "scene.toml").read_text()
