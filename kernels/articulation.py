@@ -2,20 +2,32 @@
 
 After warp.sim's unconstrained rigid-body step (``integrate_bodies``: forces, gravity, gyroscopic term), every
 copy's hinges are projected in order, ``iterations`` times: the hinge points are pulled together, the hinge axes
-aligned, the angle kept inside its limits, and a compliant target (``1 / stiffness``) pulls toward the drive target.
-Then the velocities get the projection's change of pose divided by the step (XPBD's velocity update). One thread
-owns all bodies of its copy, so the sweep is sequential along the chain (Gauss-Seidel), which converges in a few
-passes where a parallel (Jacobi) sweep over all joints does not.
+aligned, the angle kept inside its hard limits, and servo hinges pulled toward their target (compliance
+``1 / stiffness``). Then the velocities get the projection's change of pose divided by the step (XPBD's velocity
+update). One thread owns all bodies of its copy, so the sweep is sequential along the chain (Gauss-Seidel), which
+converges in a few passes where a parallel (Jacobi) sweep over all joints does not.
 
-Poses are handled at the centre of mass: ``x = p + R com``. Each body's world inverse inertia is taken once, at the
-start of the projection (its rotation changes by a fraction of a degree within a step): that saved 19 % of the
-projection's time and moved the fish's distance curve by less than 1e-4 m over a 10-s swim.
+Second order. With the forces evaluated at the start of the step, this is SHAKE (Verlet with constraints), second
+order in the positions, if nothing evaluates the end of the step. Three things did and made it first order (the
+fish's distance curve under an open-loop wave: 3.5 % of the start distance off a run at a quarter of the step at
+1.25 ms, and 7.1 % at 2.5 ms):
 
-The linear velocity update adds the summed corrections (small vectors, kept apart) to the unconstrained step's
-velocity rather than differencing the positions before and after the step: in float32 a position difference carries
-the rounding of the absolute position (``eps |x|``) divided by ``dt``, which grew as the step shrank and made a
-fish's path depend on where in the world it swims (measured: final distance 1.22 m at the origin, 1.31 m 10 m away,
-dt 0.625 ms).
+* passive hinge springs as compliant constraints (backward Euler): now explicit torques,
+  ``joints.eval_hinge_torques``, with the other forces (servo drives, whose targets jump at every control step, stay
+  compliant constraints: stable at any stiffness, first order);
+* the hinge-point impulse turning the bodies about lever arms of the current iterate (the reaction force then points
+  along the end-of-step geometry): the lever arms, inverse inertias and limit axes are now those of the start of
+  the step;
+* velocity-dependent forces at the velocity of the last step, half a step old (``eval_force_velocity``).
+
+After: 3.2 % at 1.25 ms, 0.77 % at 0.625 ms, 13 % at 2.5 ms (ratio ~4 per halving). Hard limit impacts and servo
+drives remain first order.
+
+Poses are handled at the centre of mass: ``x = p + R com``. The linear velocity update adds the summed corrections
+(small vectors, kept apart) to the unconstrained step's velocity rather than differencing the positions before and
+after the step: in float32 a position difference carries the rounding of the absolute position (``eps |x|``)
+divided by ``dt``, which grew as the step shrank and made a fish's path depend on where in the world it swims
+(measured: final distance 1.22 m at the origin, 1.31 m 10 m away, dt 0.625 ms).
 """
 
 import warp as wp
@@ -44,6 +56,7 @@ def rotate_by(q: wp.quat, dphi: wp.vec3):
 @wp.kernel
 def solve_hinges(
     body_q_prev: wp.array(dtype=wp.transform),
+    body_qd_start: wp.array(dtype=wp.spatial_vector),
     body_com: wp.array(dtype=wp.vec3),
     body_inv_mass: wp.array(dtype=float),
     body_inv_inertia: wp.array(dtype=wp.mat33),
@@ -54,7 +67,8 @@ def solve_hinges(
     hinge_axis: wp.array(dtype=wp.vec3),
     hinge_lower: wp.array(dtype=float),
     hinge_upper: wp.array(dtype=float),
-    hinge_stiffness: wp.array(dtype=float),
+    hinge_limit_ke: wp.array(dtype=float),
+    hinge_servo_ke: wp.array(dtype=float),
     hinge_target: wp.array(dtype=float),
     hinges_per_copy: int,
     bodies_per_copy: int,
@@ -66,6 +80,8 @@ def solve_hinges(
     body_inv_inertia_w: wp.array(dtype=wp.mat33),
     body_q: wp.array(dtype=wp.transform),
     body_qd: wp.array(dtype=wp.spatial_vector),
+    body_qd_prev: wp.array(dtype=wp.spatial_vector),
+    body_qd_last: wp.array(dtype=wp.spatial_vector),
 ):
     n = wp.tid()
     h0 = n * hinges_per_copy
@@ -75,7 +91,7 @@ def solve_hinges(
     for k in range(bodies_per_copy):
         body_dx[b0 + k] = wp.vec3(0.0)
         body_inv_inertia_w[b0 + k] = inv_inertia_world(
-            wp.transform_get_rotation(body_q[b0 + k]), body_inv_inertia[b0 + k]
+            wp.transform_get_rotation(body_q_prev[b0 + k]), body_inv_inertia[b0 + k]
         )
 
     for _it in range(iterations):
@@ -107,8 +123,13 @@ def solve_hinges(
             c = wp.length(d)
             if c > 1.0e-9:
                 nrm = d / c
-                rp = Pp - xp
-                rc = Pc - xc
+                # lever arms at the start of the step (SHAKE): the impulse's direction must not follow the iterate
+                rp = wp.quat_rotate(
+                    wp.transform_get_rotation(body_q_prev[bp]), wp.transform_get_translation(hinge_X_p[j]) - cp
+                )
+                rc = wp.quat_rotate(
+                    wp.transform_get_rotation(body_q_prev[bc]), wp.transform_get_translation(hinge_X_c[j]) - cc
+                )
                 rpn = wp.cross(rp, nrm)
                 rcn = wp.cross(rc, nrm)
                 w = mp + mc + wp.dot(rpn, Ip * rpn) + wp.dot(rcn, Ic * rcn)
@@ -136,18 +157,19 @@ def solve_hinges(
                     qc = rotate_by(qc, lam * (Ic * nrm))
                     qp = rotate_by(qp, -lam * (Ip * nrm))
 
-            # 3. limits, then the compliant drive toward the target (a passive spring when the target stays 0)
-            ap = wp.quat_rotate(qp * fp, axis)
+            # 3. hard limits (soft ones are torques, see the module docstring), about the axis at the step's start
+            ap = wp.quat_rotate(wp.transform_get_rotation(body_q_prev[bp]) * fp, axis)
             w = wp.dot(ap, Ip * ap) + wp.dot(ap, Ic * ap)
             if w > 0.0:
                 theta = hinge_angle_of(qp, qc, fp, fc, axis)
+                hard = hinge_limit_ke[j] == 0.0
                 corr = float(0.0)
-                if theta < hinge_lower[j]:
+                if hard and theta < hinge_lower[j]:
                     corr = (hinge_lower[j] - theta) / w
-                elif theta > hinge_upper[j]:
+                elif hard and theta > hinge_upper[j]:
                     corr = (hinge_upper[j] - theta) / w
                 else:
-                    ke = hinge_stiffness[j]
+                    ke = hinge_servo_ke[j]
                     if ke > 0.0:
                         target = wp.clamp(hinge_target[j], hinge_lower[j], hinge_upper[j])
                         alpha = 1.0 / (ke * dt * dt)
@@ -175,4 +197,53 @@ def solve_hinges(
         omega = 2.0 / dt * wp.vec3(dq[0], dq[1], dq[2])
         if dq[3] < 0.0:
             omega = -omega
-        body_qd[b] = wp.spatial_vector(omega, wp.spatial_bottom(body_qd[b]) + body_dx[b] / dt)
+        qd = wp.spatial_vector(omega, wp.spatial_bottom(body_qd[b]) + body_dx[b] / dt)
+        body_qd[b] = qd
+        body_qd_prev[b] = body_qd_start[b]  # the history eval_force_velocity extrapolates from
+        body_qd_last[b] = qd
+
+
+@wp.kernel
+def eval_force_velocity(
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    body_qd_last: wp.array(dtype=wp.spatial_vector),
+    body_qd_prev: wp.array(dtype=wp.spatial_vector),
+    # outputs
+    body_qd_force: wp.array(dtype=wp.spatial_vector),
+):
+    """The twist at which a step evaluates velocity-dependent forces (drag, muscle and end-stop damping).
+
+    The step is symplectic Euler: the velocity it carries is the mean over the last step, ``v(t - dt/2)``, half a
+    step behind the positions. Forces at that velocity make the scheme first order (the drag of a plate in free
+    decay: 0.33 mm off a fine run after 1 s at 1.25 ms). Extrapolated to the step's start, ``1.5 v(t - dt/2) -
+    0.5 v(t - 3 dt/2)`` (second order, stable for drag rates ``< 1 / dt``), the same decay is 0.004 mm off.
+    ``body_qd_last`` and ``body_qd_prev`` are the twists the last step wrote and started from: if the state's twist
+    is not the one the last step wrote (set from outside: a reset, a frozen copy, a test), there is no valid history
+    and the twist is used as it is. Writes nothing else, so it may be called any number of times between steps.
+    """
+    b = wp.tid()
+    qd = body_qd[b]
+    last = body_qd_last[b]
+    out = qd
+    same = True
+    for k in range(6):
+        if qd[k] != last[k]:
+            same = False
+    if same:
+        out = 1.5 * qd - 0.5 * body_qd_prev[b]
+    body_qd_force[b] = out
+
+
+@wp.kernel
+def store_twist(
+    body_qd_start: wp.array(dtype=wp.spatial_vector),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    # outputs
+    body_qd_prev: wp.array(dtype=wp.spatial_vector),
+    body_qd_last: wp.array(dtype=wp.spatial_vector),
+):
+    """Keeps the twists a step started from and wrote (models without hinges; ``solve_hinges`` does it for the
+    others)."""
+    b = wp.tid()
+    body_qd_prev[b] = body_qd_start[b]
+    body_qd_last[b] = body_qd[b]

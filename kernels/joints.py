@@ -1,4 +1,5 @@
-"""Hinge angles read from the maximal-coordinate state (XPBD keeps no joint coordinates of its own)."""
+"""Hinge angles read from the maximal-coordinate state (XPBD keeps no joint coordinates of its own), and the
+explicit hinge torques (springs toward a target, soft end stops)."""
 
 import warp as wp
 
@@ -51,3 +52,52 @@ def eval_hinge_angles(
     hinge_q[tid] = hinge_angle(
         body_q[hinge_parent[tid]], body_q[hinge_child[tid]], hinge_X_p[tid], hinge_X_c[tid], hinge_axis[tid]
     )
+
+
+@wp.kernel
+def eval_hinge_torques(
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    hinge_parent: wp.array(dtype=wp.int32),
+    hinge_child: wp.array(dtype=wp.int32),
+    hinge_X_p: wp.array(dtype=wp.transform),
+    hinge_X_c: wp.array(dtype=wp.transform),
+    hinge_axis: wp.array(dtype=wp.vec3),
+    hinge_stiffness: wp.array(dtype=float),
+    hinge_target: wp.array(dtype=float),
+    hinge_lower: wp.array(dtype=float),
+    hinge_upper: wp.array(dtype=float),
+    hinge_limit_ke: wp.array(dtype=float),
+    hinge_limit_kd: wp.array(dtype=float),
+    # outputs
+    body_f: wp.array(dtype=wp.spatial_vector),
+):
+    """Explicit hinge torques: the spring toward the target and, where a hinge has soft limits, the end stops.
+
+    ``tau = ke (target - theta)`` (the target clamped to the limits), plus beyond a soft limit
+    ``limit_ke (limit - theta) - limit_kd dtheta/dt``. The torque turns the child about the world hinge axis and the
+    parent the other way: a pure couple, so it is the same about either centre of mass.
+    """
+    tid = wp.tid()
+    bp = hinge_parent[tid]
+    bc = hinge_child[tid]
+    qp = wp.transform_get_rotation(body_q[bp])
+    qc = wp.transform_get_rotation(body_q[bc])
+    fp = wp.transform_get_rotation(hinge_X_p[tid])
+    theta = hinge_angle_of(qp, qc, fp, wp.transform_get_rotation(hinge_X_c[tid]), hinge_axis[tid])
+    lower = hinge_lower[tid]
+    upper = hinge_upper[tid]
+    tau = hinge_stiffness[tid] * (wp.clamp(hinge_target[tid], lower, upper) - theta)
+    ke = hinge_limit_ke[tid]
+    a = wp.quat_rotate(qp * fp, hinge_axis[tid])
+    if ke > 0.0 and (theta < lower or theta > upper):
+        rate = wp.dot(a, wp.spatial_top(body_qd[bc]) - wp.spatial_top(body_qd[bp]))
+        # a stop pushes and never pulls (the damping would pull on the way out, and hold the joint in the stop)
+        if theta < lower:
+            tau = tau + wp.max(ke * (lower - theta) - hinge_limit_kd[tid] * rate, 0.0)
+        else:
+            tau = tau + wp.min(ke * (upper - theta) - hinge_limit_kd[tid] * rate, 0.0)
+    if tau != 0.0:
+        t = tau * a
+        wp.atomic_add(body_f, bc, wp.spatial_vector(t, wp.vec3(0.0)))
+        wp.atomic_add(body_f, bp, wp.spatial_vector(-t, wp.vec3(0.0)))

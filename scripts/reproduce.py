@@ -37,15 +37,17 @@ EXPERIMENTS = {
 }
 FISH = ("muscle_fish", "direct_fish")
 
-#: The CPU budget (2 cores, well under an hour for 15 runs at the scenes' 1.25-ms step): the fish get the paper's
-#: population and episode with 20 of its 50 generations; the frog gets the fish's population (10 neurons per
-#: subpopulation instead of 500) and 15 generations instead of 500.
+#: The CPU budget (2 cores, well under an hour for 15 runs): the fish get the paper's population and episode with 20
+#: of its 50 generations; the frog gets the fish's population (10 neurons per subpopulation instead of 500) and 15
+#: generations instead of 500. All at twice the scenes' physics step (1.25 instead of 0.625 ms: half the CPU time;
+#: the muscle fish's distance curve then moves 1.6-3.2 % of its start distance instead of < 1 %, see
+#: ``scripts/timestep_study.py``); the robustness table re-simulates every best network at 1/2 and 1/4 of it.
 CPU_BUDGET = {
-    "muscle_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
-    "direct_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
-    "frog": {"generations": 15, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
+    "muscle_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 2},
+    "direct_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 2},
+    "frog": {"generations": 15, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 2},
 }
-#: The paper's settings (sections 6.2 and 6.4), for a GPU.
+
 PAPER_BUDGET = {
     "muscle_fish": {"generations": 50, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
     "direct_fish": {"generations": 50, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0},
@@ -235,6 +237,7 @@ def run_config(experiment: str, seed: int, settings):
         workers=settings["workers"],
         usd=False,
         heading_jitter_deg=settings.get("heading_jitter_deg", 0.0),
+        step_multiple=int(b.get("step_multiple", 1)),
     )
 
 
@@ -289,11 +292,13 @@ def run_all(settings, *, progress: bool) -> None:
 
 
 def experiment_scene(experiment: str, settings):
-    from warp_animats.run import scene_with_episode
+    """The scene as the experiment's runs simulate it (episode length and physics step of the budget)."""
+    from warp_animats.run import scene_with_episode, scene_with_step_multiplied
     from warp_animats.scene import load_scene
 
-    scene = load_scene(EXPERIMENTS[experiment][0])
-    return scene_with_episode(scene, settings["budget"][experiment]["episode_seconds"])
+    b = settings["budget"][experiment]
+    scene = scene_with_episode(load_scene(EXPERIMENTS[experiment][0]), b["episode_seconds"])
+    return scene_with_step_multiplied(scene, int(b.get("step_multiple", 1)))
 
 
 def measures_of(experiment: str, geometry, recording, index: int = 0) -> dict:
@@ -454,9 +459,11 @@ def baselines(settings, geometries: dict) -> dict:
     for experiment in settings["experiments"]:
         scene = experiment_scene(experiment, settings)
         key = {
-            "format": 2,
+            "format": 3,  # 3: the second-order time step (explicit hinge springs, SHAKE lever arms)
             "scene": scene.name,
             "episode_seconds": scene.simulation.episode_seconds,
+            "dt": scene.simulation.dt,
+            "substeps": scene.simulation.substeps,
             "device": settings["device"],
             "random": [RANDOM_NETWORKS, RANDOM_SEED],
             "wave": [WAVE_GRID, WAVE_REFINE_STEP] if experiment in FISH else None,
@@ -1081,6 +1088,7 @@ def report(results: dict) -> str:
                 b["subpop_size"] * b["trials"],
                 evals,
                 b["episode_seconds"],
+                f"{experiment_scene(e, s).simulation.dt * 1e3:g}",
                 len(r),
                 f"{wall / 60:.1f}",
             ]
@@ -1095,6 +1103,7 @@ def report(results: dict) -> str:
             "networks / gen",
             "evaluations / run",
             "episode (s)",
+            "physics step (ms)",
             "runs",
             "evolution wall time, all seeds (min)",
         ],
@@ -1361,10 +1370,10 @@ LIGHT_OFFSETS = (1e-5, 1e-3)
 
 
 def timestep_transfer(settings, *, factors=(1, 2, 4), offsets=LIGHT_OFFSETS) -> dict:
-    """Each run's best network re-simulated with the physics step divided by 1, 2 and 4 (same control period), and
-    at the scene's step with the light moved sideways by each of ``offsets``.
+    """Each run's best network re-simulated with the run's physics step divided by 1, 2 and 4 (same control period),
+    and at the run's step with the light moved sideways by each of ``offsets``.
 
-    Evolution may exploit the first-order error of the time step (see ``scripts/timestep_study.py``); a swim that
+    Evolution may exploit the error of the time step (see ``scripts/timestep_study.py``); a swim that
     survives a four times finer step is a property of the model, not of its discretisation. The light offsets tell
     the two apart from plain sensitivity: a closed loop whose fitness changes as much when the light moves by 10 um
     as when the step is halved is chaotic, and its evolved fitness is partly luck of one trajectory.
@@ -1401,8 +1410,9 @@ def transfer_report(transfer: dict) -> list[str]:
     L = [
         "### Robustness of the evolved swims to the physics time step",
         "",
-        "Each best network re-simulated with the scene's step divided by 1, 2 and 4 (the control period unchanged): "
-        "fitness (summed distance) and final distance / start; and the fitness at the scene's step with the light "
+        "Each best network re-simulated with its run's physics step (the budget's) divided by 1, 2 and 4 (the control "
+        "period unchanged): fitness (summed distance) and final distance / start; and the fitness at the run's step "
+        "with the light "
         "moved sideways by a few micrometres and a millimetre. A swim whose numbers hold at the finer steps is a "
         "property of the model; one that falls apart was (partly) found in the discretisation error - unless it "
         "falls apart as much when the light moves by micrometres, which says the closed loop is chaotic and its "

@@ -22,7 +22,7 @@ def main(argv=None) -> int:
         "--dts",
         type=float,
         nargs="+",
-        default=[0.01, 0.005, 0.0025, 0.00125, 0.000625, 0.0003125],
+        default=[0.005, 0.0025, 0.00125, 0.000625, 0.0003125, 0.00015625],
         help="time steps to compare, s (each should be 4x the next for the dt/4 comparison)",
     )
     p.add_argument("--control-dt", type=float, default=0.02, help="control period, s (default: 0.02)")

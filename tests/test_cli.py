@@ -196,3 +196,21 @@ def test_help_explains_every_option():
         "--quiet",
     ):
         assert opt in res.stdout
+
+
+def test_step_multiple_coarsens_the_step_and_keeps_the_control_period():
+    import dataclasses
+
+    from warp_animats.run import RunConfig, scene_for_run
+    from warp_animats.scene import load_scene
+
+    scene = load_scene("plate_fish")
+    cfg = RunConfig("plate_fish", 1, 2, 2, 3, 2, 0, "cpu", 2.0, 1, usd=False, step_multiple=2)
+    run = scene_for_run(scene, cfg)
+    assert run.simulation.dt == 2 * scene.simulation.dt
+    assert run.simulation.control_dt == scene.simulation.control_dt
+    assert run.simulation.episode_seconds == 2.0
+    with pytest.raises(ValueError, match="step_multiple 3 must divide scene 'plate_fish''s substeps"):
+        scene_for_run(scene, dataclasses.replace(cfg, step_multiple=3))
+    with pytest.raises(ValueError, match=r"RunConfig\.step_multiple must be a positive integer"):
+        dataclasses.replace(cfg, step_multiple=0)

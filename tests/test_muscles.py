@@ -350,7 +350,17 @@ def test_direct_drive_reaches_commanded_angle_within_limits(device):
     plate = mesh.box(PLATE, segments=2)
     bodies = [sim.BodyDef("a", plate, 1000.0), sim.BodyDef("b", plate, 1000.0, position=(-0.05, 0, 0))]
     hinges = [
-        sim.HingeDef("j", 0, 1, anchor=(-0.025, 0, 0), axis=(0, 0, 1), limit_lower=-0.6, limit_upper=0.6, drive_ke=50.0)
+        sim.HingeDef(
+            "j",
+            0,
+            1,
+            anchor=(-0.025, 0, 0),
+            axis=(0, 0, 1),
+            limit_lower=-0.6,
+            limit_upper=0.6,
+            drive_ke=50.0,
+            servo=True,
+        )
     ]
     world = World(bodies, hinges, drives=[DriveDef(0, 0)], command_count=1, water=Water(), device=device)
     for s, target in ((0.75, 0.3), (0.25, -0.3), (1.0, 0.6), (0.0, -0.6)):

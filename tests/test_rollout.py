@@ -220,8 +220,9 @@ def test_a_swim_does_not_depend_on_where_in_the_world_it_happens():
         ev = Evaluator(_shifted(base, dx), capacity=1, device="cpu")
         res = ev.evaluate_open_loop(wave, record=[0])
         paths.append(res.recording.distance[:, 0])
-    # 1e-4 m: float32 rounding of the far copy's positions (~1e-6 m per step) does not accumulate into the path
-    np.testing.assert_allclose(paths[0], paths[1], atol=1e-4)
+    # 5e-4 m: float32 rounding of the far copy's positions (~1e-6 m per step) still moves the swim apart slowly,
+    # measured 1.5e-4 m after 3 s (4e-6 m for a copy 1 m out); the velocity bug this guards against gave 18 mm
+    np.testing.assert_allclose(paths[0], paths[1], atol=5e-4)
 
 
 def test_start_heading_turns_each_copy_about_its_tracked_start_point(fish_eval):

@@ -311,3 +311,23 @@ def test_invalid_toml_names_the_file(tmp_path):
     p.write_text("[scene\nname = 'x'")
     with pytest.raises(SceneError, match=r"broken\.toml: not valid TOML"):
         load_scene(p)
+
+
+def test_soft_joint_limits_are_read_and_checked(fish_data, tmp_path):
+    d = copy.deepcopy(fish_data)
+    d["joints"][0]["limit_stiffness"] = 0.05
+    d["joints"][0]["limit_damping"] = 1e-5
+    joint = parse_scene(d, file=str(tmp_path / "soft.toml")).joints[0]
+    assert (joint.limit_stiffness, joint.limit_damping) == (0.05, 1e-5)
+    d["joints"][0]["limit_damping"] = -1.0
+    _expect(d, "[[joints]] 'j1'", "field 'limit_damping'", tmp_path=tmp_path)
+
+
+def test_a_step_too_coarse_for_a_hinge_spring_names_the_hinge_and_the_fix():
+    from warp_animats.rollout import Evaluator
+
+    scene = load_scene("plate_fish")
+    coarse = dataclasses.replace(scene, simulation=dataclasses.replace(scene.simulation, dt=0.04, substeps=1))
+    # j1's passive spring (1e-3 N m/rad on plates of ~4e-7 kg m^2 reduced inertia) is explicit: stable up to ~20 ms
+    with pytest.raises(ValueError, match=r"scene 'plate_fish': hinge 'j1'.*too stiff for the time step 0.04 s"):
+        Evaluator(coarse, capacity=1, device="cpu")

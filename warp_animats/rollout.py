@@ -97,6 +97,10 @@ class Evaluator:
         self._physics_launches = None
         if self.world.water is None:
             raise ValueError(f"scene '{scene.name}' has no water: the rollout needs it (it also clears body_f)")
+        try:
+            self.world.physics.check_step(scene.simulation.dt)
+        except ValueError as err:
+            raise ValueError(f"scene '{scene.name}': {err} (simulation.dt, joints.stiffness)") from None
         n, d = self.capacity, self.device
         w = self.world
         self._rest_q = wp.clone(w.state.body_q)
@@ -153,16 +157,22 @@ class Evaluator:
         """The launches of one physics step for each parity (state A -> B and B -> A), recorded once.
 
         Replaying ``wp.Launch`` objects skips the packing of ~20 arguments per launch, most of a CPU step at small
-        N. The water kernel stores into ``body_f`` (no clearing launch), the muscles add to it, then the step.
+        N. The twist for the forces first, then the water kernel stores into ``body_f`` (no clearing launch), the
+        muscles and hinge torques add to it, then the step.
         """
         w = self.world
         dt = self.scene.simulation.dt
         com = w.physics.model.body_com
         out = []
+        phys = w.physics
         for s_in, s_out in ((w.state, w._next), (w._next, w.state)):
-            seq = eval_water(w.water, w.tris, s_in.body_q, s_in.body_qd, com, s_in.body_f, overwrite=True, record=True)
-            seq += eval_muscles(w.muscles, s_in.body_q, s_in.body_qd, com, w.command, s_in.body_f, record=True)
-            seq += w.physics.record_step(s_in, s_out, dt)
+            seq = phys.record_force_velocity(s_in)
+            seq += eval_water(
+                w.water, w.tris, s_in.body_q, phys.body_qd_force, com, s_in.body_f, overwrite=True, record=True
+            )
+            seq += eval_muscles(w.muscles, s_in.body_q, phys.body_qd_force, com, w.command, s_in.body_f, record=True)
+            seq += phys.record_hinge_torques(s_in, s_in.body_f)
+            seq += phys.record_step(s_in, s_out, dt)
             out.append(seq)
         return out
 
@@ -253,6 +263,7 @@ class Evaluator:
         w.state.body_qd.zero_()
         wp.copy(w._next.body_q, self._start_q)
         w._next.body_qd.zero_()
+        w.physics.reset_history()
         self.hidden.zero_()
         self.hidden_next.zero_()
         self.failed.zero_()

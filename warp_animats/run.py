@@ -72,6 +72,8 @@ class RunConfig:
         heading_jitter_deg: Each evaluation starts with the animat turned about the vertical by a random angle in
             [-J, J] degrees (drawn from the run's seed and the evaluation count, so a resume draws the same); 0: the
             scene's fixed start, as in the paper. The best network's recorded rollout uses the fixed start.
+        step_multiple: The physics step is the scene's ``dt`` times this, with its substeps divided by it (the
+            control period unchanged): a coarser, cheaper step for a CPU budget; 1: the scene's step.
     """
 
     scene: str
@@ -87,11 +89,15 @@ class RunConfig:
     usd: bool = True
     adapt_size: bool = False
     heading_jitter_deg: float = 0.0
+    step_multiple: int = 1
 
     def __post_init__(self):
         j = self.heading_jitter_deg
         if isinstance(j, bool) or not isinstance(j, (int, float)) or not math.isfinite(j) or not 0.0 <= j <= 180.0:
             raise ValueError(f"RunConfig.heading_jitter_deg must be a number of degrees in [0, 180], got {j!r}")
+        m = self.step_multiple
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            raise ValueError(f"RunConfig.step_multiple must be a positive integer, got {m!r}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -143,6 +149,23 @@ def scene_with_episode(scene: Scene, seconds: float) -> Scene:
     return dataclasses.replace(scene, simulation=dataclasses.replace(scene.simulation, episode_seconds=seconds))
 
 
+def scene_with_step_multiplied(scene: Scene, m: int) -> Scene:
+    """The scene with its physics step multiplied by ``m`` and its substeps divided by ``m`` (same control period)."""
+    sim = scene.simulation
+    if sim.substeps % m != 0:
+        raise ValueError(
+            f"step_multiple {m} must divide scene '{scene.name}''s substeps ({sim.substeps}): the control period "
+            "would change"
+        )
+    return dataclasses.replace(scene, simulation=dataclasses.replace(sim, dt=sim.dt * m, substeps=sim.substeps // m))
+
+
+def scene_for_run(scene: Scene, cfg: RunConfig) -> Scene:
+    """The scene as a run simulates it: the run's episode length and physics step."""
+    scene = scene_with_episode(scene, cfg.episode_seconds)
+    return scene if cfg.step_multiple == 1 else scene_with_step_multiplied(scene, cfg.step_multiple)
+
+
 def scene_with_step_divided(scene: Scene, k: int) -> Scene:
     """The scene with its physics step divided by ``k`` and ``k`` times the substeps (same control period)."""
     sim = scene.simulation
@@ -158,7 +181,10 @@ def load_run_scene(folder: Path, cfg: RunConfig) -> Scene:
     """The scene as it was run (the copy in the results folder), with the run's episode length."""
     text = (folder / "scene.toml").read_text()
     scene = parse_scene(tomllib.loads(text), file=str(folder / "scene.toml"))
-    return scene_with_episode(scene, cfg.episode_seconds)
+    try:
+        return scene_for_run(scene, cfg)
+    except ValueError as e:
+        raise RunError(f"{folder}: {e}") from None
 
 
 # ----------------------------------------------------------------------------------------------------------------------
@@ -423,7 +449,7 @@ def load_best(folder: Path) -> tuple[np.ndarray, NetworkShape, Scene, RunConfig,
     except Exception as e:
         raise RunError(f"{path} is corrupted ({type(e).__name__}: {e})") from None
     scene = parse_scene(tomllib.loads(scene_text), file=f"{path}:scene_toml")
-    scene = scene_with_episode(scene, cfg.episode_seconds)
+    scene = scene_for_run(scene, cfg)
     if (shape.n_inputs, shape.n_outputs) != (scene.n_inputs, scene.n_outputs) or genome.shape != (shape.genome_size,):
         raise RunError(
             f"{path}: the network ({shape.n_inputs}-{shape.n_hidden}-{shape.n_outputs}, {genome.size} "

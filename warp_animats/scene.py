@@ -121,6 +121,8 @@ class JointSpec:
         axis: Hinge axis at rest (world), normalised when built.
         limits_deg: (lower, upper) angle limits, degrees.
         stiffness: Torsional stiffness toward 0 (passive) or toward the drive target, N m/rad (0: free).
+        limit_stiffness: Stiffness of soft end stops at the limits, N m/rad (0: hard limits).
+        limit_damping: Damping of the soft end stops, N m s/rad.
     """
 
     name: str
@@ -130,6 +132,8 @@ class JointSpec:
     axis: tuple
     limits_deg: tuple
     stiffness: float = 0.0
+    limit_stiffness: float = 0.0
+    limit_damping: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -492,6 +496,8 @@ def parse_scene(data: dict, *, file: str = "<scene>") -> Scene:
             axis=r.vec("axis", nonzero=True),
             limits_deg=limits,
             stiffness=r.num("stiffness", 0.0, required=False, nonneg=True),
+            limit_stiffness=r.num("limit_stiffness", 0.0, required=False, nonneg=True),
+            limit_damping=r.num("limit_damping", 0.0, required=False, nonneg=True),
         )
         r.done()
         joint_names[jname] = i

@@ -4,15 +4,19 @@ A later move to warp.sim's successor (Newton) touches this module only. Everythi
 ``state.body_q`` (transforms of the body origins, world), ``state.body_qd`` and ``state.body_f`` with the
 conventions below.
 
-Time step, chosen by measurement on the six-plate fish (2-core CPU; figures in the water and rollout issues' notes):
-warp.sim's unconstrained rigid-body step (``Integrator.integrate_bodies``: forces, gravity, gyroscopic term, semi-
-implicit Euler), then the hinges projected Gauss-Seidel style per animat (``kernels/articulation.py``, the XPBD
-scheme of Mueller et al. 2020), then the velocities updated by the projection's corrections. The scheme is first
-order: the fish's distance curve moves by 7 % of the start distance from 2.5 ms to 0.625 ms, 3.5 % from 1.25 ms (the
-scenes' step) to 0.3125 ms (``scripts/timestep_study.py``). Explicit drag is not the main error: a linearly implicit
-drag per body (trapezoidal, its 6 x 6 damping matrix per body) doubled it (most likely because a plate's damping is
-set by the whole chain's inertia, not its own); averaging the forces of a predictor step (Heun) gained 20 % for 2x
-the cost. Why not one of warp.sim's integrators:
+Time step: the forces (water, muscles, explicit hinge springs and soft end stops) at the start of the step, with
+velocity-dependent ones at the mid-step twist extrapolated to the start (:meth:`PhysicsModel.record_force_velocity`);
+warp.sim's unconstrained rigid-body step (``Integrator.integrate_bodies``: forces, gravity, gyroscopic term,
+symplectic Euler); then the hinges projected Gauss-Seidel style per animat (``kernels/articulation.py``, the XPBD
+scheme of Mueller et al. 2020, with SHAKE's start-of-step lever arms) and the velocities updated by the projection's
+corrections. Second order where nothing impacts (``scripts/timestep_study.py``, the muscle fish's distance curve
+against a run at a quarter of the step: 13 %, 3.2 % and 0.77 % of the start distance at 2.5, 1.25 and 0.625 ms;
+the earlier first-order form: 7.1 % and 3.5 % at 2.5 and 1.25 ms); hard limit impacts and servo drives are first
+order. Explicit forces need ``dt sqrt(k / I) <= 1`` for each hinge spring (:meth:`PhysicsModel.check_step`). Tried
+and rejected earlier: a linearly implicit drag per body (its 6 x 6 damping matrix; the error doubled, the damping of a
+plate is set by the whole chain's inertia) and Heun's predictor-corrector (-20 % error for 2x the cost).
+
+Why not one of warp.sim's integrators:
 
 * ``XPBDIntegrator`` sweeps all joints in parallel (Jacobi) and did not converge on the 6-plate chain: the same
   open-loop swim ended 0.23, 0.31 and 0.28 m along with 4, 8 and 16 iterations (dt = 5 ms), at 1.5-6 ms a step for
@@ -62,6 +66,8 @@ _import_warp_sim()
 
 from . import mesh as meshlib  # noqa: E402
 from .kernels import articulation as articulation_kernels  # noqa: E402
+from .kernels import joints as joint_kernels  # noqa: E402
+from .transforms import quat_to_matrix  # noqa: E402
 
 #: World up axis (z-up, as MuJoCo and USD's ``upAxis = "Z"``).
 UP = (0.0, 0.0, 1.0)
@@ -99,7 +105,13 @@ class HingeDef:
         limit_lower: Lower angle limit, rad.
         limit_upper: Upper angle limit, rad.
         drive_ke: Torsional stiffness toward the hinge's target angle, N m/rad (0: free hinge); the target is 0
-            (a passive spring) unless a drive sets it. Enforced as the XPBD compliance ``1 / drive_ke``.
+            (a passive spring) unless a drive sets it. An explicit torque, like the muscles' forces: stable while
+            ``dt sqrt(drive_ke / I) <= 1`` (``I``: the two bodies' reduced inertia about the hinge), which
+            :meth:`PhysicsModel.check_step` enforces.
+        limit_ke: Stiffness of soft end stops beyond the limits, N m/rad; 0: hard limits (projected by the solver).
+        limit_kd: Damping of the soft end stops, N m s/rad (only while in a stop; a stop never pulls).
+        servo: Enforce ``drive_ke`` in the solver as a compliant constraint (XPBD, ``1 / drive_ke``) instead: stable
+            at any stiffness, first order. For driven hinges, whose targets jump at each control step.
     """
 
     name: str
@@ -110,6 +122,9 @@ class HingeDef:
     limit_lower: float = -math.pi
     limit_upper: float = math.pi
     drive_ke: float = 0.0
+    limit_ke: float = 0.0
+    limit_kd: float = 0.0
+    servo: bool = False
 
 
 @dataclass(frozen=True)
@@ -147,9 +162,19 @@ class PhysicsModel:
         hinge_axis: Hinge axis in the hinge frame, vec3 [copies * hinges_per_copy].
         hinge_lower: Lower angle limit, float32 [copies * hinges_per_copy], rad.
         hinge_upper: Upper angle limit, float32 [copies * hinges_per_copy], rad.
-        hinge_stiffness: Torsional stiffness toward the target, float32 [copies * hinges_per_copy], N m/rad.
+        hinge_stiffness: Explicit torsional stiffness toward the target, float32 [copies * hinges_per_copy], N m/rad.
+        hinge_servo_ke: Servo stiffness toward the target, enforced by the solver, float32 [copies *
+            hinges_per_copy], N m/rad.
+        hinge_lambda: Scratch: accumulated servo multipliers of a step, float32 [copies * hinges_per_copy].
         hinge_target: Target angle (set by drives; 0 otherwise), float32 [copies * hinges_per_copy], rad.
-        hinge_lambda: Scratch: accumulated drive multipliers of a step, float32 [copies * hinges_per_copy].
+        hinge_limit_ke: Soft end-stop stiffness (0: hard limits), float32 [copies * hinges_per_copy], N m/rad.
+        hinge_limit_kd: Soft end-stop damping, float32 [copies * hinges_per_copy], N m s/rad.
+        hinge_inertia: Reduced inertia of each hinge's two bodies about its axis through their centres of mass, numpy
+            [hinges_per_copy], kg m^2 (the stability bound of the explicit hinge torques).
+        body_qd_force: The twist at which a step evaluates velocity-dependent forces (see
+            :meth:`record_force_velocity`), spatial_vector [body_count], world frame.
+        body_qd_prev: Scratch: the twist the last step started from, spatial_vector [body_count].
+        body_qd_last: Scratch: the twist the last step wrote, spatial_vector [body_count].
         body_dx: Scratch: summed position corrections of the centre of mass in a step, vec3 [body_count], m.
         body_inv_inertia_w: Scratch: inverse inertia in world frame at the start of the projection, mat33
             [body_count], 1/(kg m^2).
@@ -173,8 +198,15 @@ class PhysicsModel:
     hinge_lower: wp.array
     hinge_upper: wp.array
     hinge_stiffness: wp.array
-    hinge_target: wp.array
+    hinge_servo_ke: wp.array
     hinge_lambda: wp.array
+    hinge_target: wp.array
+    hinge_limit_ke: wp.array
+    hinge_limit_kd: wp.array
+    hinge_inertia: np.ndarray
+    body_qd_force: wp.array
+    body_qd_prev: wp.array
+    body_qd_last: wp.array
     body_dx: wp.array
     body_inv_inertia_w: wp.array
     hinge_limit_lower: np.ndarray
@@ -193,6 +225,80 @@ class PhysicsModel:
     def state(self):
         """A new state at the rest pose (``body_q``, ``body_qd``, ``body_f``)."""
         return self.model.state()
+
+    def check_step(self, dt: float) -> None:
+        """Raises ValueError if a hinge's explicit spring or end stop is too stiff for the step ``dt`` (s).
+
+        The torques are explicit (symplectic Euler): stable for ``dt sqrt(k / I) < 2``; required here is ``<= 1``
+        (and ``limit_kd dt / I <= 0.5``) with ``I`` the reduced inertia of the hinge's two bodies about its axis,
+        which is smaller than the inertia the chain presents, so the bound errs on the safe side.
+        """
+        nh = self.hinges_per_copy
+        ke = self.hinge_stiffness.numpy()[:nh].astype(np.float64) + self.hinge_limit_ke.numpy()[:nh]
+        kd = self.hinge_limit_kd.numpy()[:nh].astype(np.float64)
+        names = self.model.joint_name[1 : 1 + nh]
+        for j in range(nh):
+            inertia = self.hinge_inertia[j]
+            if dt * math.sqrt(ke[j] / inertia) > 1.0 or kd[j] * dt / inertia > 0.5:
+                k_max = inertia / dt**2
+                raise ValueError(
+                    f"hinge '{names[j]}': stiffness {ke[j]:.4g} N m/rad (spring + end stop) and end-stop damping "
+                    f"{kd[j]:.4g} N m s/rad are too stiff for the time step {dt:g} s (its bodies' reduced inertia "
+                    f"about the hinge is {inertia:.3g} kg m^2): keep the stiffness <= {k_max:.4g} and the damping <= "
+                    f"{0.5 * inertia / dt:.4g}, or take a step <= {math.sqrt(inertia / max(ke[j], 1e-30)):.3g} s"
+                )
+
+    def reset_history(self) -> None:
+        """Forgets the twists of earlier steps (the next step evaluates its forces at the state's twist)."""
+        self.body_qd_prev.zero_()
+        self.body_qd_last.zero_()
+
+    def record_force_velocity(self, state) -> list:
+        """The launch that writes :attr:`body_qd_force` for a step from ``state``, as ``wp.Launch`` objects.
+
+        Velocity-dependent forces (water, muscles, end stops) read ``body_qd_force``, not ``state.body_qd``: see
+        ``kernels/articulation.py::eval_force_velocity`` for why (the step becomes second order in them).
+        """
+        return [
+            wp.launch(
+                articulation_kernels.eval_force_velocity,
+                dim=self.body_count,
+                inputs=[state.body_qd, self.body_qd_last, self.body_qd_prev],
+                outputs=[self.body_qd_force],
+                device=self.device,
+                record_cmd=True,
+            )
+        ]
+
+    def record_hinge_torques(self, state, body_f) -> list:
+        """The launch that adds the hinge springs' and soft end stops' torques of ``state`` to ``body_f``."""
+        n = self.copies * self.hinges_per_copy
+        if n == 0:
+            return []
+        return [
+            wp.launch(
+                joint_kernels.eval_hinge_torques,
+                dim=n,
+                inputs=[
+                    state.body_q,
+                    self.body_qd_force,
+                    self.hinge_parent,
+                    self.hinge_child,
+                    self.hinge_X_p,
+                    self.hinge_X_c,
+                    self.hinge_axis,
+                    self.hinge_stiffness,
+                    self.hinge_target,
+                    self.hinge_lower,
+                    self.hinge_upper,
+                    self.hinge_limit_ke,
+                    self.hinge_limit_kd,
+                ],
+                outputs=[body_f],
+                device=self.device,
+                record_cmd=True,
+            )
+        ]
 
     def step(self, state_in, state_out, dt: float) -> None:
         """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the forces in ``state_in.body_f``."""
@@ -225,6 +331,16 @@ class PhysicsModel:
             )
         ]
         if self.hinges_per_copy == 0:
+            launches.append(
+                wp.launch(
+                    articulation_kernels.store_twist,
+                    dim=m.body_count,
+                    inputs=[state_in.body_qd, state_out.body_qd],
+                    outputs=[self.body_qd_prev, self.body_qd_last],
+                    device=self.device,
+                    record_cmd=True,
+                )
+            )
             return launches
         launches.append(
             wp.launch(
@@ -232,6 +348,7 @@ class PhysicsModel:
                 dim=self.copies,
                 inputs=[
                     state_in.body_q,
+                    state_in.body_qd,
                     m.body_com,
                     m.body_inv_mass,
                     m.body_inv_inertia,
@@ -242,14 +359,23 @@ class PhysicsModel:
                     self.hinge_axis,
                     self.hinge_lower,
                     self.hinge_upper,
-                    self.hinge_stiffness,
+                    self.hinge_limit_ke,
+                    self.hinge_servo_ke,
                     self.hinge_target,
                     self.hinges_per_copy,
                     self.bodies_per_copy,
                     self.config.iterations,
                     float(dt),
                 ],
-                outputs=[self.hinge_lambda, self.body_dx, self.body_inv_inertia_w, state_out.body_q, state_out.body_qd],
+                outputs=[
+                    self.hinge_lambda,
+                    self.body_dx,
+                    self.body_inv_inertia_w,
+                    state_out.body_q,
+                    state_out.body_qd,
+                    self.body_qd_prev,
+                    self.body_qd_last,
+                ],
                 device=self.device,
                 record_cmd=True,
             )
@@ -259,9 +385,10 @@ class PhysicsModel:
 
 def _one_copy_builder(bodies: list[BodyDef], hinges: list[HingeDef]):
     builder = wp.sim.ModelBuilder(up_vector=UP, gravity=-9.81)
-    mass, volume, com = [], [], []
+    mass, volume, com, all_props = [], [], [], []
     for i, body in enumerate(bodies):
         props = meshlib.mass_properties(body.mesh, body.density, name=f"body '{body.name}'")
+        all_props.append(props)
         mass.append(props.mass)
         volume.append(props.volume)
         com.append(props.com)
@@ -296,7 +423,22 @@ def _one_copy_builder(bodies: list[BodyDef], hinges: list[HingeDef]):
             armature=0.0,  # the default 1e-2 kg m^2 dwarfs a plate's inertia (~1e-5)
             name=h.name,
         )
-    return builder, np.array(mass), np.array(volume), np.array(com)
+    return builder, np.array(mass), np.array(volume), np.array(com), all_props
+
+
+def _reduced_inertia(bodies: list[BodyDef], props: list, hinge: HingeDef) -> float:
+    """``1 / (1 / I_p + 1 / I_c)`` of the two bodies' inertias about the hinge axis through their centres of mass.
+
+    A lower bound of the inertia that the hinge's relative rotation meets (two free bodies turning about their
+    common centre of mass meet more; a chain more still), so a stability bound taken with it is on the safe side.
+    """
+    axis = np.asarray(hinge.axis, dtype=np.float64)
+    axis = axis / np.linalg.norm(axis)
+    inv = 0.0
+    for b in (hinge.parent, hinge.child):
+        a_body = quat_to_matrix(bodies[b].rotation).T @ axis
+        inv += 1.0 / float(a_body @ props[b].inertia @ a_body)
+    return 1.0 / inv
 
 
 def _hinge_frame(body: BodyDef, anchor) -> wp.transform:
@@ -396,7 +538,7 @@ def build(
     if len(set(children)) != len(children) or 0 in children:
         raise ValueError("hinges: every body but the root (body 0) may be the child of at most one hinge")
     cfg = integrator or IntegratorConfig()
-    one, mass, volume, com = _one_copy_builder(bodies, hinges)
+    one, mass, volume, com, props = _one_copy_builder(bodies, hinges)
     big = _replicate(one, int(copies))
     big._ground_created = True  # no ground plane: its shape has body -1, which kernels over shapes must not write
     device = wp.get_device(device)
@@ -413,7 +555,15 @@ def build(
     ax = [one.joint_axis[one.joint_axis_start[1 + j]] for j in range(nh)] * copies
     lower = np.tile([h.limit_lower for h in hinges], copies).astype(np.float64)
     upper = np.tile([h.limit_upper for h in hinges], copies).astype(np.float64)
-    stiffness = np.tile([h.drive_ke for h in hinges], copies).astype(np.float32)
+    stiffness = np.tile([0.0 if h.servo else h.drive_ke for h in hinges], copies).astype(np.float32)
+    servo_ke = np.tile([h.drive_ke if h.servo else 0.0 for h in hinges], copies).astype(np.float32)
+    limit_ke = np.tile([h.limit_ke for h in hinges], copies).astype(np.float32)
+    limit_kd = np.tile([h.limit_kd for h in hinges], copies).astype(np.float32)
+    for h in hinges:
+        for field in ("drive_ke", "limit_ke", "limit_kd"):
+            value = getattr(h, field)
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f"hinge '{h.name}': {field} must be a non-negative finite number, got {value!r}")
     nh_all = max(nh * copies, 1)
 
     return PhysicsModel(
@@ -433,8 +583,15 @@ def build(
         hinge_lower=wp.array(lower.astype(np.float32), dtype=float, device=device),
         hinge_upper=wp.array(upper.astype(np.float32), dtype=float, device=device),
         hinge_stiffness=wp.array(stiffness, dtype=float, device=device),
-        hinge_target=wp.zeros(nh_all, dtype=float, device=device),
+        hinge_servo_ke=wp.array(servo_ke, dtype=float, device=device),
         hinge_lambda=wp.zeros(nh_all, dtype=float, device=device),
+        hinge_target=wp.zeros(nh_all, dtype=float, device=device),
+        hinge_limit_ke=wp.array(limit_ke, dtype=float, device=device),
+        hinge_limit_kd=wp.array(limit_kd, dtype=float, device=device),
+        hinge_inertia=np.array([_reduced_inertia(bodies, props, h) for h in hinges]),
+        body_qd_force=wp.zeros(model.body_count, dtype=wp.spatial_vector, device=device),
+        body_qd_prev=wp.zeros(model.body_count, dtype=wp.spatial_vector, device=device),
+        body_qd_last=wp.zeros(model.body_count, dtype=wp.spatial_vector, device=device),
         body_dx=wp.zeros(model.body_count, dtype=wp.vec3, device=device),
         body_inv_inertia_w=wp.zeros(model.body_count, dtype=wp.mat33, device=device),
         hinge_limit_lower=lower,

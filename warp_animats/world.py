@@ -1,7 +1,9 @@
 """A world of replicated articulated animats in water: the per-step pipeline outside the integrator.
 
-Each physics step: clear ``body_f``, add water forces (and the force terms given, e.g. muscles), integrate, swap
-states. Custom forces stay outside the integrator, as in Newton's examples.
+Each physics step: clear ``body_f``, add water forces, muscle forces, hinge torques (and the force terms given),
+integrate, swap states. Custom forces stay outside the integrator, as in Newton's examples. Velocity-dependent
+forces are evaluated at ``physics.body_qd_force``, the step's twist extrapolated to its start (see
+``warp_animats.sim.PhysicsModel.record_force_velocity``).
 """
 
 from __future__ import annotations
@@ -110,6 +112,7 @@ class World:
             device=self.device,
         )
         self.drives = DriveArrays.build(list(drives), self.physics, commands_per_copy=command_count, device=self.device)
+        self._checked_dt = set()
 
     @property
     def copies(self) -> int:
@@ -117,12 +120,17 @@ class World:
         return self.physics.copies
 
     def eval_forces(self, state) -> None:
-        """Clears ``state.body_f`` and adds water forces and every force term."""
+        """Clears ``state.body_f`` and adds water forces, muscle forces, hinge torques and every force term."""
         state.body_f.zero_()
-        com = self.physics.model.body_com
+        phys = self.physics
+        com = phys.model.body_com
+        for launch in phys.record_force_velocity(state):
+            launch.launch()
         if self.water is not None:
-            eval_water(self.water, self.tris, state.body_q, state.body_qd, com, state.body_f)
-        eval_muscles(self.muscles, state.body_q, state.body_qd, com, self.command, state.body_f)
+            eval_water(self.water, self.tris, state.body_q, phys.body_qd_force, com, state.body_f)
+        eval_muscles(self.muscles, state.body_q, phys.body_qd_force, com, self.command, state.body_f)
+        for launch in phys.record_hinge_torques(state, state.body_f):
+            launch.launch()
         for term in self.force_terms:
             term(state)
 
@@ -137,6 +145,9 @@ class World:
 
     def step(self, dt: float) -> None:
         """One physics step of ``dt`` seconds."""
+        if dt not in self._checked_dt:
+            self.physics.check_step(dt)
+            self._checked_dt.add(dt)
         self.eval_forces(self.state)
         self.physics.step(self.state, self._next, dt)
         self.state, self._next = self._next, self.state
