@@ -9,9 +9,9 @@ and prints:
   increasing order, so it is the peak of the largest N so far; workers report Linux ``VmHWM``), and on CUDA the
   memory pool's usage and high-water mark;
 * time per part, each timed alone over ``--part-steps`` calls on the same model (synchronised between parts):
-  water kernels, muscles, network + sensors (once per control step, shown per physics step), integrator, and the
-  rest of a step (clearing ``body_f``, tracking the fitness once per control step); their sum is set against the
-  measured episode.
+  water kernels, muscles and hinge torques, network + sensors (once per control step, shown per physics step),
+  integrator, and the rest of a step (clearing ``body_f``, the twist for the forces, tracking the fitness once per
+  control step); their sum is set against the measured episode.
 
 ``--processes P`` also evaluates each population split over P worker processes (spawned; each builds its own
 ``Evaluator`` for its share and evaluates it, all starting together) and reports the combined env-steps/s: on the
@@ -158,15 +158,22 @@ def time_parts(ev: Evaluator, steps: int) -> Parts:
         s = w.state
         eval_water(w.water, w.tris, s.body_q, s.body_qd, com, s.body_f)
 
+    hinge_torques = w.physics.record_hinge_torques(w.state, w.state.body_f)
+    force_velocity = w.physics.record_force_velocity(w.state)
+
     def muscles():
         s = w.state
         eval_muscles(w.muscles, s.body_q, s.body_qd, com, w.command, s.body_f)
+        for launch in hinge_torques:
+            launch.launch()
 
     def integrator():
         w.physics.step(w.state, w._next, sim.dt)  # the same input state every call: the same work
 
     def clear():
         w.state.body_f.zero_()
+        for launch in force_velocity:
+            launch.launch()
 
     def track():
         ev._track(accumulate=True)

@@ -105,9 +105,9 @@ class HingeDef:
         limit_lower: Lower angle limit, rad.
         limit_upper: Upper angle limit, rad.
         drive_ke: Torsional stiffness toward the hinge's target angle, N m/rad (0: free hinge); the target is 0
-            (a passive spring) unless a drive sets it. An explicit torque, like the muscles' forces: stable while
-            ``dt sqrt(drive_ke / I) <= 1`` (``I``: the two bodies' reduced inertia about the hinge), which
-            :meth:`PhysicsModel.check_step` enforces.
+            (a passive spring) unless a drive sets it. An explicit torque, like the muscles' forces (unless
+            ``servo``): stable while ``dt sqrt(drive_ke / I) <= 1`` (``I``: the two bodies' reduced inertia about
+            the hinge), which :meth:`PhysicsModel.check_step` enforces.
         limit_ke: Stiffness of soft end stops beyond the limits, N m/rad; 0: hard limits (projected by the solver).
         limit_kd: Damping of the soft end stops, N m s/rad (only while in a stop; a stop never pulls).
         servo: Enforce ``drive_ke`` in the solver as a compliant constraint (XPBD, ``1 / drive_ke``) instead: stable
