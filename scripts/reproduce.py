@@ -146,6 +146,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="evolve with every evaluation's start turned by a random angle in [-DEG, DEG] (run_esp.py's option; "
         "the measures still use the fixed start); scale 'cpu-jitterDEG' with its own folders and report markers",
     )
+    p.add_argument(
+        "--scene-step",
+        action="store_true",
+        help="evolve at the scenes' own physics step instead of the CPU budget's twice-coarser one (about twice the "
+        "time); scale '<scale>-scenestep' with its own folders and report markers",
+    )
     p.add_argument("--progress", action="store_true", help="show each run's progress bar")
     p.add_argument("--skip-runs", action="store_true", help="do not evolve: report the finished runs only")
     return p
@@ -165,12 +171,19 @@ def resolve_settings(args) -> dict:
                 v["generations"] = int(args.generations)
             if args.episode_seconds is not None:
                 v["episode_seconds"] = float(args.episode_seconds)
+    if args.scene_step:
+        for v in budget.values():
+            v["step_multiple"] = 1
     jitter = float(args.heading_jitter)
     device = args.device or ("cpu" if scale == "cpu" else str(wp.get_device()))
     dev = wp.get_device(device)
     workers = args.workers or (1 if dev.is_cuda else max(1, min(2, os.cpu_count() or 1)))
     default_out = {"cpu": "runs/reproduce", "paper": "runs/reproduce-paper", "custom": "runs/reproduce-custom"}[scale]
     default_docs = {"cpu": ROOT / "docs/experiments", "paper": ROOT / "docs/experiments/paper-scale"}.get(scale)
+    if args.scene_step:
+        default_out = f"{default_out}-scenestep"
+        default_docs = None if default_docs is None else default_docs / "scenestep"
+        scale = f"{scale}-scenestep"
     if jitter > 0.0:
         tag = f"jitter{jitter:g}"
         default_out = f"{default_out}-{tag}"
@@ -208,6 +221,8 @@ def command_line(settings) -> str:
     parts = ["python scripts/reproduce.py"]
     if settings["scale"].startswith("paper"):
         parts.append("--paper-scale")
+    if settings["scale"].endswith("-scenestep") or "-scenestep-" in settings["scale"]:
+        parts.append("--scene-step")
     if settings.get("heading_jitter_deg", 0.0) > 0.0:
         parts.append(f"--heading-jitter {settings['heading_jitter_deg']:g}")
     return " ".join(parts)
