@@ -198,6 +198,7 @@ def resolve_settings(args) -> dict:
     return {
         "scale": scale,
         "heading_jitter_deg": jitter,
+        "scene_step": bool(args.scene_step),
         "budget": budget,
         "device": str(dev),
         "workers": int(workers),
@@ -221,7 +222,7 @@ def command_line(settings) -> str:
     parts = ["python scripts/reproduce.py"]
     if settings["scale"].startswith("paper"):
         parts.append("--paper-scale")
-    if settings["scale"].endswith("-scenestep") or "-scenestep-" in settings["scale"]:
+    if settings.get("scene_step"):
         parts.append("--scene-step")
     if settings.get("heading_jitter_deg", 0.0) > 0.0:
         parts.append(f"--heading-jitter {settings['heading_jitter_deg']:g}")
