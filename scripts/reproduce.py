@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import itertools
 import json
 import math
@@ -65,6 +66,16 @@ WAVE_GRID = {
     "lag_rad": (-1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0),
 }
 WAVE_REFINE_STEP = {"amplitude": 0.05, "frequency_hz": 0.25, "lag_rad": 0.25}
+#: Open-loop fold-and-kick strokes of the frog (``warp_animats.open_loop.FoldKickStroke``: the hip, knee and ankle
+#: flexors pull at ``level`` for ``fold_share`` of each period, then the extensors, with or without the ankle-toe
+#: muscle), every combination; periods from 2 s down to 4 control steps. The report gives the best stroke and the
+#: best deep one, which sweeps at least ``STROKE_DEEP_RANGE`` of every leg joint's range (the paper's stroke).
+STROKE_GRID = {
+    "frequency_hz": (0.5, 1.0, 1.25, 2.0, 2.5, 5.0, 8.33, 12.5),
+    "fold_share": (0.3, 0.5, 0.7),
+    "level": (0.5, 1.0),
+}
+STROKE_DEEP_RANGE = 0.5
 
 #: Claim 1 holds when the per-seed ratios of body oscillation, muscle / direct, have mean - std > 1.
 #: Claim 2's criteria, checked per frog run (the claim holds when a majority of seeds meets all of them):
@@ -382,17 +393,6 @@ def analyse_runs(settings, geometries: dict) -> dict:
 # baselines
 
 
-def wave_commands(points: np.ndarray, n_outputs: int):
-    """``command_fn`` of :meth:`Evaluator.evaluate_open_loop` for waves ``points`` [K, 3] (A, f, lag)."""
-    a, f, lag = (points[:, i : i + 1] for i in range(3))
-    k = np.arange(n_outputs)[None, :]
-
-    def fn(t):
-        return np.clip(0.5 + a * np.sin(2.0 * np.pi * f * t - k * lag), 0.0, 1.0)
-
-    return fn
-
-
 def random_baseline(scene, settings) -> tuple[dict, object]:
     """``RANDOM_NETWORKS`` random networks (uniform in ESP's initial range): their results and recording."""
     from warp_animats.esp import ESPConfig
@@ -416,6 +416,7 @@ def random_baseline(scene, settings) -> tuple[dict, object]:
 
 def wave_baseline(scene, settings) -> tuple[dict, object]:
     """The best open-loop travelling wave of a coarse grid and one refinement: its results and recording."""
+    from warp_animats.open_loop import wave_commands
     from warp_animats.rollout import Evaluator
 
     n_out = scene.n_outputs
@@ -461,6 +462,38 @@ def wave_baseline(scene, settings) -> tuple[dict, object]:
     return info, rec
 
 
+def stroke_baseline(scene, settings) -> tuple[dict, dict]:
+    """The frog's open-loop fold-and-kick strokes of ``STROKE_GRID``: every stroke's figures, and the recordings of
+    the best stroke (``stroke``) and of the best deep one (``stroke_deep``; absent if none is deep)."""
+    from warp_animats.open_loop import FoldKickStroke, evaluate_fold_kick, fold_kick_commands, fold_kick_grid
+    from warp_animats.rollout import Evaluator
+
+    grid = fold_kick_grid(*STROKE_GRID.values())
+    strokes = evaluate_fold_kick(scene, grid, device=settings["device"])
+    ok = [r for r in strokes if not r["failed"]]
+    deep = [r for r in ok if r["range_fraction_min"] >= STROKE_DEEP_RANGE]
+    chosen = {}
+    for name, pool in (("stroke", ok), ("stroke_deep", deep)):
+        if pool:
+            chosen[name] = min(pool, key=lambda r: r["fitness"])
+    ev1 = Evaluator(scene, capacity=1, device=settings["device"])
+    recordings = {}
+    fields = ("frequency_hz", "fold_share", "level", "ankle_toe_kicks")
+    for name, r in chosen.items():
+        k = FoldKickStroke(*(r[f] for f in fields))
+        recordings[name] = ev1.evaluate_open_loop(fold_kick_commands(scene, [k]), count=1, record=[0]).recording
+    info = {
+        "grid": {k: list(v) for k, v in STROKE_GRID.items()} | {"ankle_toe_kicks": [False, True]},
+        "deep_range": STROKE_DEEP_RANGE,
+        "evaluated": len(grid),
+        "failed": len(grid) - len(ok),
+        "deep_count": len(deep),
+        "forward_fraction": float(np.mean([r["final_fraction"] < 1.0 for r in ok])) if ok else math.nan,
+        "strokes": strokes,
+    } | {name: {f: r[f] for f in fields} for name, r in chosen.items()}
+    return info, recordings
+
+
 def baselines(settings, geometries: dict) -> dict:
     """Baselines per experiment with their measures.
 
@@ -484,10 +517,14 @@ def baselines(settings, geometries: dict) -> dict:
             "random": [RANDOM_NETWORKS, RANDOM_SEED],
             "wave": [WAVE_GRID, WAVE_REFINE_STEP] if experiment in FISH else None,
         }
+        if experiment == "frog":
+            key["stroke"] = [STROKE_GRID, STROKE_DEEP_RANGE]
         path = folder / f"{experiment}.json"
-        files = {"random": folder / f"{experiment}_random.npz", "wave": folder / f"{experiment}_wave.npz"}
-        wanted = ("random", "wave") if experiment in FISH else ("random",)
+        files = {k: folder / f"{experiment}_{k}.npz" for k in ("random", "wave", "stroke", "stroke_deep")}
         cached = json.loads(path.read_text()) if path.is_file() else None
+        # entries written before the stroke baseline do not list their recordings
+        wanted = ("random", "wave") if experiment in FISH else ("random",)
+        wanted = cached.get("recordings", wanted) if cached is not None else wanted
         if (
             cached is not None
             and cached.get("key") == json.loads(json.dumps(key))
@@ -502,8 +539,12 @@ def baselines(settings, geometries: dict) -> dict:
             entry["random"], recordings["random"] = random_baseline(scene, settings)
             if experiment in FISH:
                 entry["wave"], recordings["wave"] = wave_baseline(scene, settings)
+            if experiment == "frog":
+                entry["stroke"], strokes = stroke_baseline(scene, settings)
+                recordings |= strokes
             for k, rec in recordings.items():
                 rec.save(files[k])
+            entry["recordings"] = sorted(recordings)
             entry["seconds"] = time.perf_counter() - t0
             path.write_text(json.dumps(clean(entry), indent=1))
             print(f"baselines of {experiment}: {entry['seconds']:.0f} s", flush=True)
@@ -516,6 +557,12 @@ def baselines(settings, geometries: dict) -> dict:
         ]
         if experiment in FISH:
             entry["wave"]["measures"] = measures_of(experiment, geometry, recordings["wave"])
+        if experiment == "frog":
+            entry["stroke"]["measures"] = {
+                k: measures_of(experiment, geometry, recordings[k])
+                for k in ("stroke", "stroke_deep")
+                if k in recordings
+            }
         out[experiment] = entry
     return out
 
@@ -646,6 +693,8 @@ OSC_KEYS = (
 )
 FROG_KEYS = (
     "range_fraction_mean",
+    "range_fraction_min",
+    "approach_speed",
     "stroke_frequency_hz",
     "strokes",
     "distance_per_stroke",
@@ -743,6 +792,19 @@ def verdicts(runs: dict, base: dict) -> dict:
             "seeds_better_than_wave": int(sum(f < wave for f in fit)),
             "seeds": len(fit),
         }
+    if runs.get("frog") and "frog" in base:
+        fit = [fixed_start_fitness(r) for r in runs["frog"]]
+        speed = [r["measures"]["frog"]["approach_speed"] for r in runs["frog"]]
+        rnd = [v for v in base["frog"]["random"]["fitness"] if v is not None and math.isfinite(v)]
+        v = {
+            "seeds_better_than_random_mean": int(sum(f < np.mean(rnd) for f in fit)),
+            "seeds_better_than_best_random": int(sum(f < np.min(rnd) for f in fit)),
+            "seeds": len(fit),
+        }
+        for name, m in base["frog"].get("stroke", {}).get("measures", {}).items():
+            v[f"seeds_better_than_{name}"] = int(sum(f < m["swim"]["fitness"] for f in fit))
+            v[f"seeds_faster_than_{name}"] = int(sum(x > m["frog"]["approach_speed"] for x in speed))
+        out["frog_vs_baselines"] = v
     if runs.get("frog"):
         checks = {str(r["seed"]): frog_checks(r["measures"]) for r in runs["frog"]}
         n_all = sum(c["all"] for c in checks.values())
@@ -847,11 +909,17 @@ def figure_plate_angles(path, runs, geometries):
     fig.savefig(path)
 
 
-def figure_frog_joints(path, runs, geometries):
+def deepest_run(runs_of_experiment):
+    """The frog run whose best network folds all leg joints furthest at once (largest fold depth)."""
+    return max(runs_of_experiment, key=lambda r: r["measures"]["frog"]["fold_depth"])
+
+
+def figure_frog_joints(path, runs, geometries, *, run=None, label="best frog"):
+    """Fig. 16 counterpart for ``run`` (default: the best frog run)."""
     from warp_animats import analysis
     from warp_animats.recording import Recording
 
-    r = best_run(runs["frog"])
+    r = best_run(runs["frog"]) if run is None else run
     geometry = geometries["frog"]
     rec = Recording.load(Path(r["folder"]) / "best_rollout.npz")
     fig = _figure(13, 10)
@@ -876,7 +944,7 @@ def figure_frog_joints(path, runs, geometries):
         ax.grid(alpha=0.3)
     f = r["measures"]["frog"]
     top.set_title(
-        f"best frog (seed {r['seed']} of {len(runs['frog'])}): stroke {f['stroke_frequency_hz']:.2f} Hz, fold depth "
+        f"{label} (seed {r['seed']} of {len(runs['frog'])}): stroke {f['stroke_frequency_hz']:.2f} Hz, fold depth "
         f"{f['fold_depth']:.2f}, alignment per stroke {f['alignment_per_stroke_deg']:.0f}°, knee range "
         f"{100 * f['joints']['knee_l']['range_fraction']:.0f} % of its limits",
         fontsize="medium",
@@ -951,6 +1019,13 @@ def figure_fitness(path, runs, base):
                 ax.axhline(
                     base[e]["wave"]["best_fitness"], color="tab:green", linestyle="--", label="best open-loop wave"
                 )
+            strokes = base[e].get("stroke", {}).get("measures", {})
+            for name, color, style, label in (
+                ("stroke", "tab:green", "--", "best open-loop stroke"),
+                ("stroke_deep", "tab:olive", ":", "best deep open-loop stroke"),
+            ):
+                if name in strokes:
+                    ax.axhline(strokes[name]["swim"]["fitness"], color=color, linestyle=style, label=label)
         ax.set_title(EXPERIMENTS[e][1])
         ax.set_xlabel("generation")
         ax.set_ylabel("best fitness so far (sum of distances, lower is better)")
@@ -1057,6 +1132,8 @@ OSC_LABELS = {
 }
 FROG_LABELS = {
     "range_fraction_mean": "mean joint range / limit range",
+    "range_fraction_min": "smallest joint range / limit range",
+    "approach_speed": "speed toward the light while swimming (m/s)",
     "stroke_frequency_hz": "stroke frequency (Hz)",
     "strokes": "strokes in the swimming phase",
     "distance_per_stroke": "distance per stroke (m)",
@@ -1306,27 +1383,7 @@ def report(results: dict) -> str:
         L.append("")
 
     if "frog" in agg and "frog" in base:
-        rnd = aggregate(base["frog"]["random"]["measures"], "frog")
-        L += ["### Frog vs random networks", ""]
-        rows = [
-            [
-                "evolved",
-                pm(agg["frog"]["swim"]["fitness"]),
-                pm(agg["frog"]["swim"]["final_fraction"]),
-                pm(agg["frog"]["frog"]["range_fraction_mean"]),
-                pm(agg["frog"]["frog"]["fold_depth"]),
-            ],
-            [
-                f"random networks ({base['frog']['random']['networks']})",
-                pm(rnd["swim"]["fitness"]),
-                pm(rnd["swim"]["final_fraction"]),
-                pm(rnd["frog"]["range_fraction_mean"]),
-                pm(rnd["frog"]["fold_depth"]),
-            ],
-        ]
-        L += table(
-            ["frog", "fitness Σ D(t) (m)", "final distance / start", "mean joint range / limits", "fold depth"], rows
-        )
+        L += frog_baseline_report(agg["frog"], base["frog"], ver.get("frog_vs_baselines"), len(runs["frog"]))
     if "claim2" in ver:
         c = ver["claim2"]
         L += ["### Claim 2: the frog's stroke (criteria per seed)", ""]
@@ -1370,6 +1427,7 @@ def report(results: dict) -> str:
         ("fig13_plate_angles.png", "plate angles vs the start-light line, best muscle fish and best direct fish"),
         ("oscillation_amplitudes.png", "plate and hinge amplitudes per seed, muscle vs direct, with the waves"),
         ("fig16_frog_joints.png", "the best frog's four left-leg joint angles"),
+        ("fig16_frog_joints_deepest.png", "the same for the frog whose legs fold furthest (if not the best)"),
         ("frog_joint_ranges.png", "the range each left-leg joint sweeps, per frog seed"),
         ("fitness_curves.png", "best fitness so far per generation over seeds, with the baselines"),
     ]
@@ -1379,6 +1437,83 @@ def report(results: dict) -> str:
     L += [f"- `{name}`: {text}." for name, text in figures if (docs / name).is_file()]
     L.append("")
     return "\n".join(L)
+
+
+FROG_BASELINE_COLUMNS = (
+    ("swim", "fitness", "fitness Σ D(t) (m)"),
+    ("swim", "final_fraction", "final distance / start"),
+    ("frog", "approach_speed", "speed toward the light while swimming (m/s)"),
+    ("frog", "range_fraction_mean", "mean joint range / limits"),
+    ("frog", "range_fraction_min", "smallest joint range / limits"),
+    ("frog", "fold_depth", "fold depth"),
+    ("frog", "stroke_frequency_hz", "stroke frequency (Hz)"),
+)
+
+
+def frog_baseline_report(a: dict, b: dict, v: dict | None, seeds: int) -> list[str]:
+    """The frog against random networks and the open-loop strokes (``a``: aggregate of the evolved frogs, ``b``:
+    the frog's baselines, ``v``: its ``frog_vs_baselines`` verdict)."""
+    rnd = aggregate(b["random"]["measures"], "frog")
+    rows = [
+        [f"evolved ({seeds} seeds)", *[pm(a[g][k]) for g, k, _ in FROG_BASELINE_COLUMNS]],
+        [
+            f"random networks ({b['random']['networks']}, {b['random']['failed']} failed)",
+            *[pm(rnd[g][k]) for g, k, _ in FROG_BASELINE_COLUMNS],
+        ],
+    ]
+    st = b.get("stroke")
+    labels = {"stroke": "best open-loop stroke", "stroke_deep": "best deep open-loop stroke"}
+    for name, m in (st or {}).get("measures", {}).items():
+        k = st[name]
+        rows.append(
+            [
+                f"{labels[name]} ({fmt(k['frequency_hz'])} Hz, fold share {fmt(k['fold_share'])}, level "
+                f"{fmt(k['level'])}, ankle-toe {'kicks' if k['ankle_toe_kicks'] else 'rests'})",
+                *[fmt(m[g][key]) for g, key, _ in FROG_BASELINE_COLUMNS],
+            ]
+        )
+    L = ["### Frog vs baselines", ""]
+    L += table(["frog", *[label for _, _, label in FROG_BASELINE_COLUMNS]], rows)
+    if st:
+        L += [
+            f"Open-loop strokes: {st['evaluated']} square-wave fold-and-kick strokes (the hip, knee and ankle flexors "
+            "pull for a share of each period, then the extensors; both legs alike; `warp_animats/open_loop.py`), "
+            f"{st['failed']} failed, {st['deep_count']} deep (every leg joint sweeps ≥ {st['deep_range']} of its "
+            f"range), {fmt(st['forward_fraction'])} of them end closer to the light than they start. An open-loop "
+            "stroke cannot steer or stop, so its fitness also pays for swimming past the light; the speed while "
+            "swimming (until it first comes within the arrival fraction of the light) compares strokes without "
+            "that. Best stroke per frequency:",
+            "",
+        ]
+        ok = [r for r in st["strokes"] if not r["failed"]]
+        freqs = sorted({r["frequency_hz"] for r in ok})
+        rows = []
+        best = [min((r for r in ok if r["frequency_hz"] == f), key=lambda r: r["fitness"]) for f in freqs]
+        rows.append(["lowest fitness", *[fmt(r["fitness"]) for r in best]])
+        rows.append(["smallest joint range / limits of that stroke", *[fmt(r["range_fraction_min"]) for r in best]])
+        fastest = [max((r for r in ok if r["frequency_hz"] == f), key=lambda r: r["approach_speed"]) for f in freqs]
+        rows.append(["highest speed while swimming (m/s)", *[fmt(r["approach_speed"]) for r in fastest]])
+        rows.append(["smallest joint range / limits of that stroke", *[fmt(r["range_fraction_min"]) for r in fastest]])
+        deep = [
+            [r for r in ok if r["frequency_hz"] == f and r["range_fraction_min"] >= st["deep_range"]] for f in freqs
+        ]
+        rows.append(
+            ["fastest deep stroke (m/s)", *[fmt(max(r["approach_speed"] for r in d)) if d else "-" for d in deep]]
+        )
+        L += table(["stroke", *[f"{fmt(f)} Hz" for f in freqs]], rows)
+    if v:
+        line = (
+            f"- Evolved frogs: {v['seeds_better_than_random_mean']} / {v['seeds']} seeds beat the mean random network, "
+            f"{v['seeds_better_than_best_random']} / {v['seeds']} the best random network"
+        )
+        for name in ("stroke", "stroke_deep"):
+            if f"seeds_better_than_{name}" in v:
+                line += (
+                    f"; {v[f'seeds_better_than_{name}']} / {v['seeds']} the {labels[name]} in fitness and "
+                    f"{v[f'seeds_faster_than_{name}']} / {v['seeds']} in speed while swimming"
+                )
+        L += [line + ".", ""]
+    return L
 
 
 #: Offsets of the light (m, across the start-light line) for the sensitivity check of ``timestep_transfer``.
@@ -1404,6 +1539,17 @@ def timestep_transfer(settings, *, factors=(1, 2, 4), offsets=LIGHT_OFFSETS) -> 
             folder = settings["out"] / experiment / f"seed{seed}"
             if not (folder / "best.npz").is_file():
                 continue
+            # cached beside the run, keyed by its best network: a report-only call then recomputes nothing
+            cache = folder / "timestep_transfer.json"
+            key = {
+                "best_sha256": hashlib.sha256((folder / "best.npz").read_bytes()).hexdigest(),
+                "factors": list(factors),
+                "offsets": list(offsets),
+            }
+            cached = json.loads(cache.read_text()) if cache.is_file() else None
+            if cached is not None and cached.get("key") == key:
+                rows.append(cached["row"])
+                continue
             genome, shape, scene, _, _ = load_best(folder)
             row = {"seed": seed, "fitness": [], "final_fraction": [], "offset_fitness": []}
             for d in offsets:
@@ -1415,6 +1561,7 @@ def timestep_transfer(settings, *, factors=(1, 2, 4), offsets=LIGHT_OFFSETS) -> 
                 start = float(np.linalg.norm(np.asarray(scene.light) - ev.animat.rest_tracked_point()))
                 row["fitness"].append(float(res.fitness[0]))
                 row["final_fraction"].append(float(res.final_distance[0] / start))
+            cache.write_text(json.dumps({"key": key, "row": row}, indent=1))
             rows.append(row)
         out[experiment] = {"factors": list(factors), "offsets": list(offsets), "runs": rows}
     return out
@@ -1503,6 +1650,13 @@ def main(argv=None) -> int:
         figure_amplitudes(docs / "oscillation_amplitudes.png", runs, base)
     if runs.get("frog"):
         figure_frog_joints(docs / "fig16_frog_joints.png", runs, geometries)
+        deepest = deepest_run(runs["frog"])
+        if deepest is not best_run(runs["frog"]):
+            figure_frog_joints(
+                docs / "fig16_frog_joints_deepest.png", runs, geometries, run=deepest, label="deepest-folding frog"
+            )
+        else:  # a figure left by an earlier call would be listed in the report
+            (docs / "fig16_frog_joints_deepest.png").unlink(missing_ok=True)
         figure_frog_ranges(docs / "frog_joint_ranges.png", runs, geometries)
     if any(runs.values()):
         figure_fitness(docs / "fitness_curves.png", runs, base)

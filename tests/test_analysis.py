@@ -221,6 +221,10 @@ def test_frog_measures_of_a_known_stroke():
     window = 10.0 - analysis.TRANSIENT_SECONDS
     assert m["strokes"] == pytest.approx(f * window, rel=0.02)
     assert m["window_progress"] == pytest.approx(0.02 * window)
+    assert m["approach_speed"] == pytest.approx(0.02)
+    expected_ranges = [0.8 * hi / (hi - lo) for lo, hi in limits]
+    assert m["range_fraction_min"] == pytest.approx(min(expected_ranges), rel=1e-3)
+    assert m["range_fraction_mean"] == pytest.approx(np.mean(expected_ranges), rel=1e-3)
     assert m["distance_per_stroke"] == pytest.approx(0.02 / f, rel=0.02)
     assert m["fold_share_of_motion"] == pytest.approx(0.5, abs=0.03)
     assert m["fold_time_fraction"] + m["extend_time_fraction"] + m["hold_time_fraction"] == pytest.approx(1.0)

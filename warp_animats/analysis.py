@@ -371,10 +371,13 @@ def frog_measures(
 
     * per joint (``joints``, in order): ``min_deg``, ``max_deg``; ``range_fraction = (max - min) / (hi - lo)``,
       the share of the movable range used; ``fold_fraction = max / hi``, how close it comes to its folded limit;
+      ``range_fraction_mean`` and ``range_fraction_min`` over the joints;
     * ``stroke_frequency_hz`` ``f``: dominant frequency of the knee angle (the second joint);
       ``stroke_period_s = 1 / f``; ``strokes = f W``;
     * ``window_progress`` ``= D(t_start) - D(t_end)`` over the swimming phase (m, toward the light);
-      ``distance_per_stroke = window_progress / strokes`` (m);
+      ``distance_per_stroke = window_progress / strokes`` (m); ``approach_speed = window_progress / W`` (m/s), the
+      speed toward the light while swimming (unlike the swim measures' ``mean_speed`` over the whole episode, it
+      does not charge a stroke for what happens after it reaches the light, such as swimming past it);
     * ``fold_time_fraction`` / ``extend_time_fraction`` / ``hold_time_fraction``: share of the window in which
       the knee flexes (``dtheta/dt > moving_deg_per_s``), extends (``< -moving_deg_per_s``) or holds still;
       ``fold_share_of_motion = fold / (fold + extend)`` (0.5: folding takes as long as extending);
@@ -429,10 +432,12 @@ def frog_measures(
         "window_s": window,
         "joints": per_joint,
         "range_fraction_mean": float(np.mean([v["range_fraction"] for v in per_joint.values()])),
+        "range_fraction_min": float(min(v["range_fraction"] for v in per_joint.values())),
         "stroke_frequency_hz": f,
         "stroke_period_s": 1.0 / f if math.isfinite(f) and f > 0 else math.nan,
         "strokes": strokes,
         "window_progress": progress,
+        "approach_speed": progress / window if window > 0 else math.nan,
         "distance_per_stroke": progress / strokes if math.isfinite(strokes) and strokes > 0 else math.nan,
         "fold_time_fraction": fold,
         "extend_time_fraction": extend,
