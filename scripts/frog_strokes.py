@@ -98,8 +98,9 @@ def main(argv=None) -> int:
     )
     t0 = time.perf_counter()
     rows = evaluate_fold_kick(scene, strokes, device=args.device)
+    seconds = time.perf_counter() - t0
     steps = len(strokes) * sim.control_steps * sim.substeps
-    print(f"{time.perf_counter() - t0:.0f} s ({steps / (time.perf_counter() - t0):,.0f} env-steps/s)\n")
+    print(f"{seconds:.0f} s ({steps / seconds:,.0f} env-steps/s)\n")
 
     head = " ".join(f"{j.split('_')[0]:>6}" for j in FROG_LEG_JOINTS)
     print(
@@ -132,7 +133,7 @@ def main(argv=None) -> int:
             f"ranges {ranges}"
         )
 
-    deep = [r for r in ok if min(r["range_fraction"].values()) >= args.deep]
+    deep = [r for r in ok if r["range_fraction_min"] >= args.deep]
     print()
     describe("best stroke", min(ok, key=lambda r: r["fitness"], default=None))
     describe("fastest stroke", max(ok, key=lambda r: r["approach_speed"], default=None))
