@@ -19,7 +19,6 @@ and among those that use at least ``--deep`` of every joint's range:
 """
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
@@ -73,7 +72,7 @@ def main(argv=None) -> int:
     wp.config.quiet = True
     from warp_animats.analysis import FROG_LEG_JOINTS
     from warp_animats.open_loop import evaluate_fold_kick, fold_kick_commands, fold_kick_grid
-    from warp_animats.run import scene_with_step_multiplied
+    from warp_animats.run import scene_with_episode, scene_with_step_multiplied
     from warp_animats.scene import SceneError, load_scene
 
     try:
@@ -81,9 +80,7 @@ def main(argv=None) -> int:
     except (SceneError, ValueError) as e:
         p.error(f"--scene / --step-multiple: {e}")
     if args.seconds is not None:
-        scene = dataclasses.replace(
-            scene, simulation=dataclasses.replace(scene.simulation, episode_seconds=args.seconds)
-        )
+        scene = scene_with_episode(scene, args.seconds)
     strokes = fold_kick_grid(args.frequencies, args.fold_shares, args.levels)
     try:
         fold_kick_commands(scene, strokes)  # the scene has the frog's muscles

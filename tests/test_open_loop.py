@@ -1,6 +1,5 @@
 """Open-loop baselines: travelling waves and the frog's fold-and-kick strokes (issue: reproduce the paper)."""
 
-import dataclasses
 import math
 
 import numpy as np
@@ -17,6 +16,7 @@ from warp_animats.open_loop import (
     wave_commands,
 )
 from warp_animats.rollout import Evaluator
+from warp_animats.run import scene_with_episode
 from warp_animats.scene import load_scene
 
 
@@ -90,8 +90,7 @@ FULL = FoldKickStroke(1.0, 0.5, 1.0)  # 1 Hz, half the period folding, full forc
 
 @pytest.fixture(scope="module")
 def frog_1s():
-    scene = load_scene("frog")
-    return dataclasses.replace(scene, simulation=dataclasses.replace(scene.simulation, episode_seconds=1.0))
+    return scene_with_episode(load_scene("frog"), 1.0)
 
 
 @pytest.fixture(scope="module")
