@@ -35,6 +35,27 @@ def test_shipped_scenes_are_the_three_experiments():
     assert set(EXPECTED) <= set(available_scenes())
 
 
+def test_scenes_are_found_where_a_wheel_installs_them():
+    # A wheel puts scenes/ at warp_animats/scenes (package-dir) with only the package-data files: scenes must be
+    # looked up in the installed package (not beside warp_animats/), and every shipped scene declared as data.
+    import fnmatch
+    from pathlib import Path
+
+    import warp_animats.scenes
+
+    from warp_animats.scene import SCENE_DIR
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:
+        import tomli as tomllib
+    assert Path(warp_animats.scenes.__file__).resolve().parent == SCENE_DIR
+    root = Path(__file__).resolve().parent.parent
+    globs = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    for name in available_scenes():
+        assert any(fnmatch.fnmatch(f"{name}.toml", g) for g in globs["warp_animats.scenes"]), name
+
+
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 @pytest.mark.parametrize("copies", [1, 64])
 def test_scene_builds_with_declared_counts(name, copies, device):

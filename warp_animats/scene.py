@@ -18,6 +18,7 @@ angle, mapped from its limits onto [-1, 1]).
 
 from __future__ import annotations
 
+import importlib
 import math
 import sys
 from dataclasses import dataclass, field
@@ -34,7 +35,8 @@ from .muscles import MUSCLE_KINDS
 from .transforms import quat_multiply
 from .water import Water
 
-SCENE_DIR = Path(__file__).resolve().parent.parent / "scenes"
+# The installed package ``warp_animats.scenes`` (``scenes/`` in the source tree, ``warp_animats/scenes`` in a wheel).
+SCENE_DIR = Path(importlib.import_module("warp_animats.scenes").__file__).resolve().parent
 
 
 class SceneError(ValueError):
