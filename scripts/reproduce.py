@@ -163,6 +163,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="evolve at the scenes' own physics step instead of the CPU budget's twice-coarser one (about twice the "
         "time); scale '<scale>-scenestep' with its own folders and report markers",
     )
+    p.add_argument(
+        "--evolve-muscle",
+        nargs=3,
+        action="append",
+        default=None,
+        metavar=("PARAMETER", "LOW", "HIGH"),
+        help="evolve a muscle parameter with the network in the muscle-driven experiments (run_esp.py's option, "
+        "the paper's section 6.4; repeat for several); scale '<scale>-muscles' with its own folders and report "
+        "markers",
+    )
     p.add_argument("--progress", action="store_true", help="show each run's progress bar")
     p.add_argument("--skip-runs", action="store_true", help="do not evolve: report the finished runs only")
     return p
@@ -200,6 +210,19 @@ def resolve_settings(args) -> dict:
         default_out = f"{default_out}-{tag}"
         default_docs = None if default_docs is None else default_docs / tag
         scale = f"{scale}-{tag}"
+    genes = None
+    if args.evolve_muscle:
+        from warp_animats.cli import muscle_gene
+        from warp_animats.muscle_genes import MuscleGenes
+
+        try:
+            genes = MuscleGenes(tuple(muscle_gene(v) for v in args.evolve_muscle)).ranges
+        except (argparse.ArgumentTypeError, ValueError) as e:
+            message = str(e).removeprefix("--evolve-muscle: ")
+            raise SystemExit(f"reproduce.py: error: --evolve-muscle: {message}") from None
+        default_out = f"{default_out}-muscles"
+        default_docs = None if default_docs is None else default_docs / "muscles"
+        scale = f"{scale}-muscles"
     out = args.out if args.out is not None else Path(default_out)
     if args.docs is not None:
         docs = args.docs
@@ -210,6 +233,7 @@ def resolve_settings(args) -> dict:
         "scale": scale,
         "heading_jitter_deg": jitter,
         "scene_step": bool(args.scene_step),
+        "muscle_genes": genes,
         "budget": budget,
         "device": str(dev),
         "workers": int(workers),
@@ -237,6 +261,10 @@ def command_line(settings) -> str:
         parts.append("--scene-step")
     if settings.get("heading_jitter_deg", 0.0) > 0.0:
         parts.append(f"--heading-jitter {settings['heading_jitter_deg']:g}")
+    for name, low, high in settings.get("muscle_genes") or ():
+        parts.append(f"--evolve-muscle {name} {low:g} {high:g}")
+    if settings["experiments"] != list(EXPERIMENTS):
+        parts.append("--experiments " + " ".join(settings["experiments"]))
     return " ".join(parts)
 
 
@@ -265,6 +293,8 @@ def run_config(experiment: str, seed: int, settings):
         usd=False,
         heading_jitter_deg=settings.get("heading_jitter_deg", 0.0),
         step_multiple=int(b.get("step_multiple", 1)),
+        # muscle parameters evolve where there are muscles (the direct fish has none)
+        muscle_genes=settings.get("muscle_genes") if scene.muscles else None,
     )
 
 

@@ -133,6 +133,11 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
         (["--generations", "-3"], "--generations: must be a positive integer"),
         (["--episode-seconds", "0"], "--episode-seconds"),
         (["--heading-jitter", "-5"], "--heading-jitter: must be between 0 and 180 degrees"),
+        (["--evolve-muscle", "stiffness", "5", "1"], "--evolve-muscle: muscle gene 'stiffness': needs 0 <= low"),
+        (["--evolve-muscle", "stiffness", "0", "x"], "--evolve-muscle stiffness 0 x: LOW and HIGH must be numbers"),
+        (["--evolve-muscle", "damping", "0", "1", "--evolve-muscle", "damping", "0", "2"], "'damping' is given twice"),
+        (["--scene", "plate_fish_direct", "--evolve-muscle", "damping", "0", "1"], "'plate_fish_direct' has no mus"),
+        (["--scene", "frog", "--step-multiple", "5"], "step_multiple 5 must divide scene 'frog''s substeps"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args, message, tmp_path):
@@ -194,8 +199,37 @@ def test_help_explains_every_option():
         "--episode-seconds",
         "--no-usd",
         "--quiet",
+        "--evolve-muscle",
+        "--step-multiple",
     ):
         assert opt in res.stdout
+
+
+def test_evolved_muscles_are_saved_with_the_best_network_and_rebuilt_from_it(tmp_path):
+    from warp_animats.rollout import Evaluator
+    from warp_animats.run import load_best
+
+    out = tmp_path / "frog"
+    genes = ["--evolve-muscle", "stiffness", "0", "50", "--evolve-muscle", "rest_length_scale", "0.9", "1.1"]
+    res = run_script("--scene", "frog", "--generations", "2", "--out", str(out), "--no-usd", "--quiet", *SMALL, *genes)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    muscles = summary["muscles"]
+    assert len(muscles) == 18
+    for name, values in muscles.items():
+        assert set(values) == {"stiffness", "rest_length_scale"}, name
+        assert 0.0 <= values["stiffness"] <= 50.0 and 0.9 <= values["rest_length_scale"] <= 1.1
+    assert muscles["hip_flexor_l"] == muscles["hip_flexor_r"]  # one output drives both legs, one gene
+    assert summary["best_fitness_rerun"] == pytest.approx(summary["best_fitness"], rel=1e-6)
+    with np.load(out / "best.npz") as d:
+        assert d["muscle_genes"].shape == (18,)  # 2 parameters x 9 outputs
+    genome, shape, scene, cfg, fitness = load_best(out)
+    assert cfg.muscle_genes == (("stiffness", 0.0, 50.0), ("rest_length_scale", 0.9, 1.1))
+    for m in scene.muscles:  # the scene load_best returns carries the best animat's muscles
+        assert m.stiffness == pytest.approx(muscles[m.name]["stiffness"])
+        assert m.rest_length_scale == pytest.approx(muscles[m.name]["rest_length_scale"])
+    again = Evaluator(scene, capacity=1, device="cpu").evaluate(genome[None, :], shape=shape, seed=cfg.seed)
+    assert again.fitness[0] == pytest.approx(fitness, rel=1e-6)
 
 
 def test_step_multiple_coarsens_the_step_and_keeps_the_control_period():

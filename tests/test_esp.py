@@ -4,6 +4,7 @@ non-finite fitness, checkpointing, and convergence on plain-numpy tasks (tests/e
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -668,3 +669,220 @@ def test_esp_balances_a_pole():
     for evals, (genome, fitness) in results:
         if evals is not None:
             assert fitness == 1000 and pole_balancing_fitness(genome, config.shape)[0] == 1000
+
+
+# ----------------------------------------------------------------------------------------------------- extra genes
+
+
+def extra_config(**overrides) -> ESPConfig:
+    return small_config(**{"extra_genes": 3, **overrides})
+
+
+@pytest.mark.parametrize("value", [-1, 1.5, True, None])
+def test_config_rejects_bad_extra_genes(value):
+    with pytest.raises(ValueError, match=r"ESPConfig\.extra_genes.*non-negative integer"):
+        small_config(extra_genes=value)
+
+
+def test_state_and_config_must_agree_on_extra_genes():
+    state = ESP(extra_config(extra_genes=2)).init(30)
+    for other in (0, 3):
+        with pytest.raises(ValueError, match=rf"extra_genes=2.*extra_genes={other}"):
+            ESP(extra_config(extra_genes=other)).ask(state)
+    with pytest.raises(ValueError, match=r"extra_genes=0.*extra_genes=2"):
+        ESP(extra_config(extra_genes=2)).ask(ESP(small_config()).init(30))
+
+
+def test_split_separates_the_network_part_and_checks_the_width():
+    esp = ESP(extra_config())
+    shape = esp.config.shape
+    g = shape.genome_size
+    genomes = np.arange(2 * (g + 3), dtype=np.float64).reshape(2, g + 3)
+    net, extra = esp.split(genomes, shape)
+    np.testing.assert_array_equal(net, genomes[:, :g])
+    np.testing.assert_array_equal(extra, genomes[:, g:])
+    net1, extra1 = esp.split(genomes[1], shape)
+    assert net1.shape == (g,) and extra1.shape == (3,)
+    for bad in (genomes[:, :g], np.zeros((2, g + 4)), genomes[None]):
+        with pytest.raises(ValueError, match=rf"\[N, {g + 3}\]"):
+            esp.split(bad, shape)
+    assert ESP(small_config()).split(genomes[:, :g], shape)[1].shape == (2, 0)
+
+
+@pytest.mark.parametrize("evolve_output_bias", [True, False])
+def test_extra_genes_follow_the_network_and_each_takes_part_in_trials_networks(evolve_output_bias):
+    config = extra_config(evolve_output_bias=evolve_output_bias)
+    esp = ESP(config)
+    state = esp.init(31)
+    shape, e = config.shape, config.extra_genes
+    n_sub = config.n_hidden + evolve_output_bias + 1
+    assert state.extra_subpop.shape == (config.subpop_size, e) and state.extra_genes == e
+    assert np.all(np.abs(state.extra_subpop) <= config.init_range) and np.std(state.extra_subpop) > 2.0
+    for _ in range(3):
+        genomes, state = esp.ask(state)
+        comp = state.pending_composition
+        assert genomes.shape == (config.networks_per_generation, shape.genome_size + e)
+        assert comp.shape == (genomes.shape[0], n_sub)
+        np.testing.assert_array_equal(np.bincount(comp[:, -1], minlength=config.subpop_size), config.trials)
+        net, extra = esp.split(genomes, shape)
+        np.testing.assert_array_equal(extra, state.extra_subpop[comp[:, -1]])
+        hidden = net[:, : shape.n_hidden * shape.chromosome_size].reshape(-1, shape.n_hidden, shape.chromosome_size)
+        np.testing.assert_array_equal(hidden, state.subpops[np.arange(shape.n_hidden), comp[:, : shape.n_hidden]])
+        phi = state.phi_subpop[comp[:, shape.n_hidden]] if evolve_output_bias else 0.0
+        np.testing.assert_array_equal(net[:, -shape.n_outputs :], np.broadcast_to(phi, (net.shape[0], 2)))
+        fitness = random_fitness(genomes)
+        told, _ = esp.tell(state, fitness)
+        # The extra subpopulation's credit is the last row: the mean fitness of the networks each chromosome was in.
+        assert told.fitness_sum.shape == (n_sub, config.subpop_size)
+        expected = np.bincount(comp[:, -1], weights=fitness, minlength=config.subpop_size)
+        np.testing.assert_allclose(told.fitness_sum[-1], expected, rtol=1e-12)
+        state = told
+    genome, _ = esp.best(state)
+    assert genome.shape == (shape.genome_size + e,)
+
+
+EXTRA_TARGET = np.array([2.5, -1.7, 0.4])
+
+
+def xor_and_extra_fitness(esp: ESP):
+    """XOR error of the network plus the squared distance of the extra genes to :data:`EXTRA_TARGET` (minimized)."""
+
+    def fitness(genomes: np.ndarray, shape: NetworkShape) -> np.ndarray:
+        net, extra = esp.split(genomes, shape)
+        return xor_fitness(net, shape) + np.sum((extra - EXTRA_TARGET) ** 2, axis=1)
+
+    return fitness
+
+
+def test_esp_evolves_extra_genes_together_with_the_network():
+    # Both terms are >= 0, so a sum <= XOR_SOLVED (0.06) means the XOR is solved (see esp_tasks.XOR_SOLVED) and
+    # every extra gene is within sqrt(0.06) ~ 0.24 of its target, while the initial genes are uniform in [-6, 6].
+    # Seed 0 solves after ~12,700 evaluations (63 generations); over seeds 0-49, 46 solved within 60,000
+    # (median ~12,000): budget 100 generations.
+    config = ESPConfig(
+        n_inputs=2,
+        n_hidden=3,
+        n_outputs=1,
+        subpop_size=20,
+        stagnation=10,
+        minimize=True,
+        target_fitness=XOR_SOLVED,
+        max_generations=100,
+        extra_genes=3,
+    )
+    esp = ESP(config)
+    fitness = xor_and_extra_fitness(esp)
+    genomes, _ = esp.ask(esp.init(0))
+    assert fitness(genomes, config.shape).min() > 10 * XOR_SOLVED  # the random population is far from it
+    state, _ = esp.run(fitness, 0)
+    assert state.solved and state.generation < config.max_generations
+    genome, best = esp.best(state)
+    net, extra = esp.split(genome, state.best_shape)
+    assert best <= XOR_SOLVED and np.all(np.abs(extra - EXTRA_TARGET) < 0.25)
+    z = RecurrentNetwork(np.repeat(net[None], 4, axis=0), state.best_shape).step(XOR_INPUTS)[:, 0]
+    assert np.all((z > 0.5) == (XOR_TARGETS > 0.5))
+
+
+def run_log_extra(esp: ESP, state: ESPState, generations: int) -> tuple[ESPState, list]:
+    log = []
+    fitness = xor_and_extra_fitness(esp)
+    while state.generation < generations:
+        genomes, state = esp.ask(state)
+        # Rounded, as in run_log: plateaus make the run burst and adapt its size often.
+        state, info = esp.tell(state, np.round(fitness(genomes, state.shape), 2))
+        log.append((genomes, repr(info)))
+    return state, log
+
+
+@pytest.mark.parametrize("k", [12, 25])
+def test_save_and_resume_with_extra_genes_reproduce_the_uninterrupted_run_bitwise(tmp_path, k):
+    # Seed 22 bursts after generation 22, removes a unit in the lesion rounds after 25 (pending in the state saved
+    # after 25) and 31, and with one unit left adds one without a lesion round after 37.
+    esp = ESP(xor_config(extra_genes=3))
+    final, full_log = run_log_extra(esp, esp.init(22), 40)
+    changes = " ".join(entry[1] for entry in full_log)
+    assert "size_change='removed" in changes and "size_change='added'" in changes
+
+    state, head = run_log_extra(esp, esp.init(22), k)
+    assert (state.pending_kind == "lesion") == (k == 25)
+    path = tmp_path / "esp_state.ckpt"
+    state.save(path)
+    with np.load(path, allow_pickle=False) as data:
+        assert "extra_subpop" in data.files
+    resumed, tail = run_log_extra(esp, esp.load_state(path), 40)
+    assert_same_log(head + tail, full_log)
+    arrays_a, meta_a = final.to_arrays()
+    arrays_b, meta_b = resumed.to_arrays()
+    assert meta_a == meta_b and arrays_a.keys() == arrays_b.keys()
+    for key in arrays_a:
+        assert arrays_a[key].dtype == arrays_b[key].dtype and arrays_a[key].tobytes() == arrays_b[key].tobytes()
+    copied = final.copy()
+    assert copied.extra_subpop is not final.extra_subpop
+    np.testing.assert_array_equal(copied.extra_subpop, final.extra_subpop)
+
+
+def test_a_state_without_extra_genes_keeps_the_format_from_before_them():
+    esp = ESP(small_config())
+    genomes, state = esp.ask(esp.init(32))
+    state, _ = esp.tell(state, random_fitness(genomes))
+    arrays, meta = state.to_arrays()
+    # Exactly what states were before extra genes existed, so that both old and new code read them.
+    old_keys = {"subpops", "phi_subpop", "fitness_sum", "fitness_count", "best_genome", "centre_genome", "best_fitness"}
+    assert set(arrays) == old_keys
+    assert json.loads(meta)["format"] == "warp_animats.esp/1" and "extra_subpop" not in meta
+    loaded = ESPState.from_arrays(arrays, meta)
+    assert loaded.extra_subpop is None and loaded.extra_genes == 0
+    assert esp.ask(loaded)[0].tobytes() == esp.ask(state)[0].tobytes()
+    # With extra genes the format name changes, so that code predating them refuses the state.
+    arrays, meta = ESP(extra_config()).init(32).to_arrays()
+    assert json.loads(meta)["format"] == "warp_animats.esp/2" and ESPState.from_arrays(arrays, meta).extra_genes == 3
+
+
+def test_adapt_size_keeps_the_extra_genes_when_removing_a_unit():
+    config = extra_config(adapt_size=True, stagnation=2, subpop_size=200, trials=1)
+    esp = ESP(config)
+    state = drive_to_lesion_round(esp, 33, 1.0)
+    shape = state.shape
+    g = shape.genome_size
+    centre = state.centre_genome.copy()
+    assert centre.shape == (g + 3,)
+    genomes, state = esp.ask(state)
+    assert genomes.shape == (shape.n_hidden, g + 3)
+    for j in range(shape.n_hidden):
+        np.testing.assert_array_equal(genomes[j, :g], lesion_genome(centre[:g], shape, j))
+        np.testing.assert_array_equal(genomes[j, g:], centre[g:])
+    state, info = esp.tell(state, np.full(shape.n_hidden, 1.0))
+    assert info.size_change == "removed 0"
+    small = shape.with_hidden(shape.n_hidden - 1)
+    np.testing.assert_array_equal(state.centre_genome[: small.genome_size], remove_hidden_unit(centre[:g], shape, 0))
+    np.testing.assert_array_equal(state.centre_genome[small.genome_size :], centre[g:])
+    # The burst after the size change centres the extra subpopulation on the centre's extra genes.
+    np.testing.assert_allclose(np.median(state.extra_subpop, axis=0), centre[g:], atol=0.1)
+    assert np.all(state.extra_subpop != centre[None, g:])
+    genomes, state = esp.ask(state)
+    assert genomes.shape == (config.subpop_size, small.genome_size + 3)
+
+
+def test_adapt_size_keeps_the_extra_genes_when_adding_a_unit():
+    esp = ESP(extra_config(adapt_size=True, stagnation=2))
+    state = drive_to_lesion_round(esp, 34, 1.0)
+    shape = state.shape
+    g = shape.genome_size
+    centre = state.centre_genome.copy()
+    genomes, state = esp.ask(state)
+    state, info = esp.tell(state, np.full(shape.n_hidden, 0.5))
+    assert info.size_change == "added"
+    big = shape.with_hidden(shape.n_hidden + 1)
+    np.testing.assert_array_equal(state.centre_genome[: big.genome_size], add_hidden_unit(centre[:g], shape))
+    np.testing.assert_array_equal(state.centre_genome[big.genome_size :], centre[g:])
+    genomes, state = esp.ask(state)
+    assert genomes.shape == (esp.config.networks_per_generation, big.genome_size + 3)
+    # Without a lesion round (one hidden unit) the added unit keeps the extra genes too.
+    esp = ESP(extra_config(n_hidden=1, adapt_size=True, stagnation=1))
+    state = esp.init(35)
+    for _ in range(3):
+        genomes, state = esp.ask(state)
+        before = None if state.centre_genome is None else state.centre_genome[-3:].copy()
+        state, info = esp.tell(state, np.ones(genomes.shape[0]))
+    assert info.size_change == "added" and state.n_hidden == 2
+    np.testing.assert_array_equal(state.centre_genome[-3:], before)

@@ -64,6 +64,7 @@ def scene_definitions(scene: Scene):
             sigma=m.sigma,
             side=m.side,
             max_force=m.max_force,
+            rest_length_scale=m.rest_length_scale,
         )
         for m in scene.muscles
     ]

@@ -9,6 +9,7 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
+from .muscle_genes import MuscleGenes
 from .scene import SceneError, available_scenes, load_scene
 
 
@@ -46,6 +47,20 @@ def jitter_degrees(text: str) -> float:
     if not math.isfinite(value) or not 0.0 <= value <= 180.0:
         raise argparse.ArgumentTypeError(f"must be between 0 and 180 degrees, got {text!r}")
     return value
+
+
+def muscle_gene(values: list[str]) -> tuple[str, float, float]:
+    """``--evolve-muscle PARAMETER LOW HIGH`` as a checked ``(parameter, low, high)``."""
+    name, low, high = values
+    try:
+        row = (name, float(low), float(high))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--evolve-muscle {name} {low} {high}: LOW and HIGH must be numbers") from None
+    try:
+        MuscleGenes((row,))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"--evolve-muscle: {e}") from None
+    return row
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -108,6 +123,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="start every evaluation with the animat turned by a random angle in [-DEG, DEG] about the vertical, "
         "so that evolution selects swims that do not hang on one trajectory (default: 0, the paper's fixed start)",
     )
+    p.add_argument(
+        "--evolve-muscle",
+        nargs=3,
+        action="append",
+        default=None,
+        metavar=("PARAMETER", "LOW", "HIGH"),
+        help="evolve a muscle parameter with the network, per network output, in [LOW, HIGH] (the paper's section "
+        "6.4); PARAMETER is stiffness (k), damping (b) or rest_length_scale (the natural length over the scene's); "
+        "repeat for several (default: the scene's muscles)",
+    )
+    p.add_argument(
+        "--step-multiple",
+        type=_positive_int,
+        default=1,
+        help="physics step = the scene's dt times this (its substeps divided by it, the control period kept): a "
+        "coarser, cheaper step (default: 1, the scene's step)",
+    )
     p.add_argument("--no-usd", action="store_true", help="do not export the best rollout as USD")
     p.add_argument("--quiet", action="store_true", help="no progress bar; only the final summary line")
     return p
@@ -123,8 +155,16 @@ def main(argv: list[str] | None = None) -> int:
     import warp as wp
 
     wp.config.quiet = True
-    from .run import Run, RunConfig, RunError, prepare_folder
+    from .run import Run, RunConfig, RunError, esp_config, prepare_folder, scene_for_run
 
+    try:
+        genes = tuple(muscle_gene(v) for v in args.evolve_muscle) if args.evolve_muscle else None
+        if genes is not None:
+            MuscleGenes(genes)  # a parameter given twice
+    except argparse.ArgumentTypeError as e:
+        return _fail(str(e))
+    except ValueError as e:
+        return _fail(f"--evolve-muscle: {e}")
     try:
         if args.resume is not None:
             folder = args.resume
@@ -156,7 +196,13 @@ def main(argv: list[str] | None = None) -> int:
                 usd=not args.no_usd,
                 adapt_size=args.adapt_size,
                 heading_jitter_deg=args.heading_jitter,
+                step_multiple=args.step_multiple,
+                muscle_genes=genes,
             )
+            try:  # checked before the folder is made: a bad request leaves nothing behind
+                esp_config(cfg, scene_for_run(scene, cfg))
+            except ValueError as e:
+                raise RunError(str(e)) from None
             stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
             folder = args.out if args.out is not None else Path("runs") / f"{scene.name}-{stamp}"
             prepare_folder(cfg, folder)

@@ -9,6 +9,10 @@ is formed by taking one chromosome from every subpopulation. This module follows
   with the ``O`` output thresholds ``phi``; with ``evolve_output_bias=True`` (default) they are evolved as one extra
   subpopulation of chromosomes of length ``O`` that takes part in every network like a hidden unit does (selection,
   credit, recombination, mutation, delta coding). With ``evolve_output_bias=False`` ``phi`` stays 0.
+* **Extra genes** (``extra_genes=E > 0``): genes that are not part of the network (e.g. evolved muscle parameters)
+  are appended to every genome after the network's ``G`` weights and evolved as one more subpopulation of
+  chromosomes of length ``E``, exactly like ``phi``; :meth:`ESP.split` separates the two parts. Size adaptation
+  and lesion rounds act on the network part only and keep the extra genes.
 * **Evaluation.** Each generation forms ``subpop_size * trials`` networks. For every subpopulation the network
   slots are filled by ``trials`` independent random permutations of its neurons laid end to end, so every neuron
   takes part in exactly ``trials`` networks (the reference code picks uniformly at random, which gives ``trials``
@@ -54,7 +58,7 @@ Typical use::
     esp = ESP(ESPConfig.preset("plate_fish"))
     state = esp.init(0)
     while not esp.should_stop(state):
-        genomes, state = esp.ask(state)  # float64 [n_networks, genome_size] for state.shape
+        genomes, state = esp.ask(state)  # float64 [n_networks, G + E]: state.shape's genome + extra genes
         state, info = esp.tell(state, evaluate(genomes))  # fitness [n_networks]
     genome, fitness = esp.best(state)
 
@@ -92,6 +96,9 @@ __all__ = [
 ]
 
 _STATE_FORMAT = "warp_animats.esp/1"
+# States with extra genes get a new format name, so that code predating them refuses them instead of silently
+# dropping the extra subpopulation; states without extra genes keep the old name and stay readable by it.
+_STATE_FORMAT_EXTRA = "warp_animats.esp/2"
 _META_KEY = "__esp_meta__"
 
 
@@ -132,6 +139,10 @@ class ESPConfig:
             (0, 1]. Default 0.8.
         evolve_output_bias: Whether the output thresholds ``phi`` are evolved (as one extra subpopulation of
             chromosomes of length ``O``); if ``False`` they stay 0. Default ``True``.
+        extra_genes: Genes appended to every genome after the network's ``G`` weights (e.g. evolved muscle
+            parameters, see :mod:`warp_animats.muscle_genes`), evolved as one more subpopulation of chromosomes of
+            length ``E`` that takes part in every network like a hidden unit does (selection, credit,
+            recombination, mutation, delta coding); initialised like the weights. 0 (default): none.
     """
 
     n_inputs: int
@@ -151,12 +162,15 @@ class ESPConfig:
     adapt_size: bool = False
     lesion_threshold: float = 0.8
     evolve_output_bias: bool = True
+    extra_genes: int = 0
 
     def __post_init__(self):
         for name in ("n_inputs", "n_hidden", "n_outputs", "trials", "stagnation"):
             value = getattr(self, name)
             if not _is_int(value) or value < 1:
                 raise ValueError(f"ESPConfig.{name} must be a positive integer, got {value!r}")
+        if not _is_int(self.extra_genes) or self.extra_genes < 0:
+            raise ValueError(f"ESPConfig.extra_genes must be a non-negative integer, got {self.extra_genes!r}")
         if not _is_int(self.subpop_size) or self.subpop_size < 4:
             raise ValueError(
                 f"ESPConfig.subpop_size must be an integer >= 4 (its top quarter breeds), got {self.subpop_size!r}"
@@ -258,15 +272,17 @@ class ESPState:
         subpops: Hidden-neuron subpopulations, float64 [H, P, C] with ``C = I + H + O + 1``.
         phi_subpop: The output-threshold subpopulation, float64 [P, O], or ``None`` when ``phi`` is not evolved.
         fitness_sum: Per-neuron sum of the (sanitised, maximisation-oriented) fitness of the networks it was in
-            during the last told generation, float64 [S, P] with ``S = H (+1 for phi)``; row ``H`` is the phi
-            subpopulation. Indexed as the subpopulations were *before* that generation's recombination or burst.
+            during the last told generation, float64 [S, P] with ``S = H (+1 for phi) (+1 for extra genes)``; the
+            rows are the hidden subpopulations, then phi's, then the extra genes' (the last row). Indexed as the
+            subpopulations were *before* that generation's recombination or burst.
         fitness_count: Matching number of networks per neuron, int64 [S, P].
-        best_genome: The best network ever found (its layout has ``best_n_hidden`` hidden units), or ``None``.
+        best_genome: The best network ever found (its layout has ``best_n_hidden`` hidden units, followed by the
+            ``E`` extra genes), or ``None``.
         best_fitness: Its fitness (as told), NaN before any finite fitness.
         best_n_hidden: Hidden units of ``best_genome`` (0 before any).
         centre_genome: The best network in the current layout, around which bursts are centred, or ``None``; it
             equals ``best_genome`` unless ``H`` changed since (then it is that network with the unit removed, or
-            with an inert unit added).
+            with an inert unit added; its extra genes are those of ``best_genome``).
         generation: Completed generations (lesion rounds are not generations).
         evaluations: Fitness values told so far.
         stagnant_generations: Generations since the best fitness last improved, reset by each burst.
@@ -279,6 +295,8 @@ class ESPState:
         pending_kind: ``"generation"`` or ``"lesion"`` when genomes were asked and not yet told, else ``None``.
         pending_composition: For a pending generation, the neuron index taken from each subpopulation by each
             network, int64 [N, S]; else ``None``.
+        extra_subpop: The extra-gene subpopulation, float64 [P, E], or ``None`` when ``E == 0``
+            (``ESPConfig.extra_genes``).
     """
 
     n_inputs: int
@@ -301,6 +319,7 @@ class ESPState:
     rng_state: dict[str, Any]
     pending_kind: str | None = None
     pending_composition: np.ndarray | None = None
+    extra_subpop: np.ndarray | None = None
 
     @property
     def shape(self) -> NetworkShape:
@@ -311,6 +330,11 @@ class ESPState:
     def best_shape(self) -> NetworkShape | None:
         """The shape of ``best_genome`` (``None`` before any)."""
         return None if self.best_genome is None else NetworkShape(self.n_inputs, self.best_n_hidden, self.n_outputs)
+
+    @property
+    def extra_genes(self) -> int:
+        """Extra genes ``E`` after the network part of every genome (0 without an extra subpopulation)."""
+        return 0 if self.extra_subpop is None else self.extra_subpop.shape[1]
 
     @property
     def subpop_size(self) -> int:
@@ -333,6 +357,7 @@ class ESPState:
     _ARRAYS = (
         "subpops",
         "phi_subpop",
+        "extra_subpop",
         "fitness_sum",
         "fitness_count",
         "best_genome",
@@ -345,7 +370,8 @@ class ESPState:
 
         Returns:
             ``(arrays, meta)``: arrays keyed by field name (``None`` fields left out, ``best_fitness`` as a 0-d
-            array so that NaN needs no JSON extension) and the JSON text of the remaining fields.
+            array so that NaN needs no JSON extension) and the JSON text of the remaining fields. A state without
+            extra genes gives exactly the keys and text of the format before extra genes existed.
         """
         arrays = {name: getattr(self, name).copy() for name in self._ARRAYS if getattr(self, name) is not None}
         arrays["best_fitness"] = np.array(self.best_fitness, dtype=np.float64)
@@ -354,12 +380,13 @@ class ESPState:
             for f in dataclasses.fields(self)
             if f.name not in self._ARRAYS and f.name != "best_fitness"
         }
-        meta["format"] = _STATE_FORMAT
+        meta["format"] = _STATE_FORMAT if self.extra_subpop is None else _STATE_FORMAT_EXTRA
         return arrays, json.dumps(meta, allow_nan=False, sort_keys=True)
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray], meta: str) -> ESPState:
-        """Inverse of :meth:`to_arrays`.
+        """Inverse of :meth:`to_arrays`; also reads states written before extra genes existed (``extra_subpop``
+        ``None``).
 
         Args:
             arrays: Arrays keyed by field name (other keys are ignored).
@@ -369,8 +396,8 @@ class ESPState:
             The state.
         """
         data = json.loads(meta)
-        if data.pop("format", None) != _STATE_FORMAT:
-            raise ValueError(f"meta is not an ESP state of format {_STATE_FORMAT!r}")
+        if data.pop("format", None) not in (_STATE_FORMAT, _STATE_FORMAT_EXTRA):
+            raise ValueError(f"meta is not an ESP state of format {_STATE_FORMAT!r} or {_STATE_FORMAT_EXTRA!r}")
         for name in cls._ARRAYS:
             dtype = np.int64 if name in ("fitness_count", "pending_composition") else np.float64
             data[name] = np.array(arrays[name], dtype=dtype) if name in arrays else None
@@ -627,12 +654,19 @@ class ESP:
             )
         if (state.phi_subpop is not None) != c.evolve_output_bias:
             raise ValueError("state and config disagree on evolve_output_bias")
+        if state.extra_genes != c.extra_genes or (state.extra_subpop is not None and c.extra_genes == 0):
+            raise ValueError(f"state has extra_genes={state.extra_genes} but the config extra_genes={c.extra_genes}")
         if not c.adapt_size and state.n_hidden != c.n_hidden:
             raise ValueError(f"state has n_hidden={state.n_hidden} but the config n_hidden={c.n_hidden}")
 
     def _random_neurons(self, rng: np.random.Generator, size: tuple[int, ...]) -> np.ndarray:
         r = self._config.init_range
         return rng.uniform(-r, r, size=size)
+
+    def _network_part(self, genome: np.ndarray, shape: NetworkShape) -> tuple[np.ndarray, np.ndarray]:
+        """One stored genome [G + E] as (network genome [G], extra genes [E]); the module functions take the first."""
+        g = shape.genome_size
+        return genome[:g], genome[g:]
 
     # ------------------------------------------------------------------------------------------------------ public
 
@@ -656,7 +690,9 @@ class ESP:
         shape = c.shape
         subpops = self._random_neurons(rng, (c.n_hidden, c.subpop_size, shape.chromosome_size))
         phi = self._random_neurons(rng, (c.subpop_size, c.n_outputs)) if c.evolve_output_bias else None
-        n_sub = c.n_hidden + (1 if c.evolve_output_bias else 0)
+        # Drawn last and only when there are extra genes, so that a run without them is what it was before.
+        extra = self._random_neurons(rng, (c.subpop_size, c.extra_genes)) if c.extra_genes else None
+        n_sub = c.n_hidden + (1 if c.evolve_output_bias else 0) + (1 if c.extra_genes else 0)
         state = ESPState(
             n_inputs=c.n_inputs,
             n_hidden=c.n_hidden,
@@ -676,6 +712,7 @@ class ESP:
             bursts=0,
             evaluations_to_target=None,
             rng_state={},
+            extra_subpop=extra,
         )
         self._store(state, rng)
         return state
@@ -688,12 +725,38 @@ class ESP:
             phi = np.zeros((n, state.n_outputs))
         else:
             phi = state.phi_subpop[composition[:, h_n]]
-        return np.concatenate([hidden.reshape(n, -1), phi], axis=1)
+        parts = [hidden.reshape(n, -1), phi]
+        if state.extra_subpop is not None:
+            parts.append(state.extra_subpop[composition[:, -1]])  # the extra subpopulation is the last column
+        return np.concatenate(parts, axis=1)
 
     def _pending_genomes(self, state: ESPState) -> np.ndarray:
         if state.pending_kind == "lesion":
-            return np.stack([lesion_genome(state.centre_genome, state.shape, j) for j in range(state.n_hidden)])
+            net, tail = self._network_part(state.centre_genome, state.shape)
+            return np.stack([np.concatenate([lesion_genome(net, state.shape, j), tail]) for j in range(state.n_hidden)])
         return self._compose(state, state.pending_composition)
+
+    def split(self, genomes: np.ndarray, shape: NetworkShape) -> tuple[np.ndarray, np.ndarray]:
+        """Splits genomes as asked (or ``best_genome``) into the network part and the extra genes.
+
+        Args:
+            genomes: float64 [N, G + E] or one genome [G + E], with ``G = shape.genome_size`` and ``E`` the
+                config's ``extra_genes``.
+            shape: The network shape of the genomes (``state.shape`` for asked genomes, ``state.best_shape`` for
+                the best one).
+
+        Returns:
+            ``(network, extra)``: copies of shape [N, G] and [N, E] (or [G] and [E] for one genome); ``extra`` is
+            empty when ``E == 0``.
+        """
+        g, e = shape.genome_size, self._config.extra_genes
+        arr = np.asarray(genomes, dtype=np.float64)
+        if arr.ndim not in (1, 2) or arr.shape[-1] != g + e:
+            raise ValueError(
+                f"genomes must have shape [N, {g + e}] or [{g + e}] (G={g} network genes for {shape} + E={e} extra "
+                f"genes), got {arr.shape}"
+            )
+        return arr[..., :g].copy(), arr[..., g:].copy()
 
     def ask(self, state: ESPState) -> tuple[np.ndarray, ESPState]:
         """The genomes to evaluate next.
@@ -706,8 +769,9 @@ class ESP:
             state: The current state.
 
         Returns:
-            ``(genomes, state)``: float64 [n_networks, genome_size] in the layout of :mod:`warp_animats.network`
-            for ``state.shape``, and the new state.
+            ``(genomes, state)``: float64 [n_networks, G + E]: the genome in the layout of
+            :mod:`warp_animats.network` for ``state.shape`` (``G`` genes) followed by the ``E`` extra genes
+            (``ESPConfig.extra_genes``; see :meth:`split`), and the new state.
         """
         self._check(state)
         if state.pending_kind is not None:
@@ -748,31 +812,37 @@ class ESP:
         """Delta coding: subpopulation ``i`` becomes neuron ``i`` of the centre network plus Cauchy noise."""
         c = self._config
         shape = state.shape
-        chrom, phi = _chromosomes(state.centre_genome, shape)
+        net, tail = self._network_part(state.centre_genome, shape)
+        chrom, phi = _chromosomes(net, shape)
         n_burst = state.n_hidden - (1 if skip_last else 0)  # a just-added subpopulation stays random
         noise = truncated_cauchy(rng, c.burst_scale, (n_burst, c.subpop_size, shape.chromosome_size), cut=c.cauchy_cut)
         state.subpops[:n_burst] = chrom[:n_burst, None, :] + noise
         if state.phi_subpop is not None:
             noise = truncated_cauchy(rng, c.burst_scale, state.phi_subpop.shape, cut=c.cauchy_cut)
             state.phi_subpop = phi[None, :] + noise
+        if state.extra_subpop is not None:
+            noise = truncated_cauchy(rng, c.burst_scale, state.extra_subpop.shape, cut=c.cauchy_cut)
+            state.extra_subpop = tail[None, :] + noise
         state.bursts += 1
         state.stagnant_generations = 0
 
     def _resize_accumulators(self, state: ESPState) -> None:
-        n_sub = state.n_hidden + (0 if state.phi_subpop is None else 1)
+        n_sub = state.n_hidden + (0 if state.phi_subpop is None else 1) + (0 if state.extra_subpop is None else 1)
         state.fitness_sum = np.zeros((n_sub, state.subpop_size))
         state.fitness_count = np.zeros((n_sub, state.subpop_size), dtype=np.int64)
 
     def _remove_unit(self, state: ESPState, unit: int) -> None:
         i_n = state.n_inputs
-        state.centre_genome = remove_hidden_unit(state.centre_genome, state.shape, unit)
+        net, tail = self._network_part(state.centre_genome, state.shape)
+        state.centre_genome = np.concatenate([remove_hidden_unit(net, state.shape, unit), tail])
         state.subpops = np.delete(np.delete(state.subpops, unit, axis=0), i_n + unit, axis=2)
         state.n_hidden -= 1
         self._resize_accumulators(state)
 
     def _add_unit(self, state: ESPState, rng: np.random.Generator) -> None:
         i_n, h_n = state.n_inputs, state.n_hidden
-        state.centre_genome = add_hidden_unit(state.centre_genome, state.shape)
+        net, tail = self._network_part(state.centre_genome, state.shape)
+        state.centre_genome = np.concatenate([add_hidden_unit(net, state.shape), tail])
         grown = np.insert(state.subpops, i_n + h_n, 0.0, axis=2)
         new = self._random_neurons(rng, (1, state.subpop_size, grown.shape[2]))
         state.subpops = np.concatenate([grown, new], axis=0)
@@ -850,7 +920,9 @@ class ESP:
                 h_n = state.n_hidden
                 state.subpops = _recombine(state.subpops, neuron_fitness[:h_n], rng, c)
                 if state.phi_subpop is not None:
-                    state.phi_subpop = _recombine(state.phi_subpop[None], neuron_fitness[h_n:], rng, c)[0]
+                    state.phi_subpop = _recombine(state.phi_subpop[None], neuron_fitness[h_n : h_n + 1], rng, c)[0]
+                if state.extra_subpop is not None:
+                    state.extra_subpop = _recombine(state.extra_subpop[None], neuron_fitness[-1:], rng, c)[0]
         else:  # lesion round: unit j was silenced in genome j
             if improved:
                 state.stagnations_without_improvement = 0
@@ -907,7 +979,7 @@ class ESP:
 
         Returns:
             ``(genome, fitness)``; the genome's layout has ``state.best_n_hidden`` hidden units
-            (``state.best_shape``).
+            (``state.best_shape``), followed by the extra genes (see :meth:`split`).
         """
         if state.best_genome is None:
             raise ValueError("no network with a finite fitness has been told yet")
@@ -929,8 +1001,9 @@ class ESP:
         """Runs ask/evaluate/tell until :meth:`should_stop` or ``max_evaluations`` is reached.
 
         Args:
-            evaluate: Maps ``(genomes, shape)`` to fitness [N]: genomes [N, G] in the layout of ``shape``, the
-                current network shape (which changes with ``adapt_size``).
+            evaluate: Maps ``(genomes, shape)`` to fitness [N]: the full genomes [N, G + E], the network genome
+                in the layout of ``shape``, the current network shape (which changes with ``adapt_size``), followed
+                by the ``E`` extra genes (``ESPConfig.extra_genes``; :meth:`split` separates them).
             rng: Seed or generator for a new run, or a state to continue.
             max_evaluations: Stop once this many fitness values have been told (checked between tells).
             callback: Called with ``(state, info)`` after every tell.

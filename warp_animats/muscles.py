@@ -53,6 +53,8 @@ class MuscleDef:
         sigma: Spring only: maximal relative change of the natural length, in [0, 1).
         side: Spring only: +1 for the active, -1 for the passive muscle of a pair.
         max_force: Viscoelastic only: ``U``, the maximal contracting force, N, >= 0.
+        rest_length_scale: Multiplies the natural length (``rest_length``, or the rest pose's path length), > 0;
+            evolved muscles (:mod:`warp_animats.muscle_genes`) change it.
     """
 
     name: str
@@ -65,6 +67,7 @@ class MuscleDef:
     sigma: float = 0.0
     side: int = 1
     max_force: float = 0.0
+    rest_length_scale: float = 1.0
 
 
 def _tree_path(parent: list[int], a: int, b: int) -> list[int]:
@@ -123,6 +126,9 @@ def validate_muscles(muscles: list[MuscleDef], *, body_count: int, parent: list[
                 raise ValueError(f"{where}: {name} must be a non-negative finite number, got {value!r}")
         if m.rest_length is not None and (not math.isfinite(m.rest_length) or m.rest_length <= 0.0):
             raise ValueError(f"{where}: rest_length must be positive (m) or omitted, got {m.rest_length!r}")
+        s = m.rest_length_scale
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0.0:
+            raise ValueError(f"{where}: rest_length_scale must be a positive finite number, got {s!r}")
         if m.kind == "spring":
             if not (isinstance(m.sigma, (int, float)) and 0.0 <= m.sigma < 1.0):
                 raise ValueError(f"{where}: sigma must be in [0, 1), got {m.sigma!r}")
@@ -161,6 +167,10 @@ class MuscleArrays:
         muscle_length: Path length at the last evaluation, float32 [M], m.
         muscle_velocity: Its rate of change, float32 [M], m/s.
         muscle_force: Tension, float32 [M], N (positive pulls).
+        muscle_count: ``M``, muscles of all copies.
+        muscles_per_copy: Muscles of one animat.
+        rest_length_host: One animat's natural lengths before rounding to float32, float64 [muscles_per_copy], m
+            (per-copy parameters scale these, as a scene with those parameters would).
     """
 
     muscle_kind: wp.array
@@ -180,6 +190,7 @@ class MuscleArrays:
     muscle_force: wp.array
     muscle_count: int
     muscles_per_copy: int
+    rest_length_host: np.ndarray
 
     @classmethod
     def build(
@@ -194,6 +205,10 @@ class MuscleArrays:
     ) -> MuscleArrays:
         """Tiles one animat's muscles over ``copies``; ``rest_body_q`` [B, 7] sets lengths left as None."""
         rest = path_lengths(muscles, rest_body_q)
+        rest = np.array(
+            [(r if m.rest_length is None else m.rest_length) * m.rest_length_scale for m, r in zip(muscles, rest)],
+            dtype=np.float64,
+        )
         per = len(muscles)
         counts = np.array([len(m.path) for m in muscles], dtype=np.int32)
         starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int32) if per else np.zeros(0, np.int32)
@@ -216,7 +231,7 @@ class MuscleArrays:
             muscle_point_count=i32(counts, 0),
             point_body=i32(body, bodies_per_copy),
             point_local=wp.array(np.tile(local, (copies, 1)), dtype=wp.vec3, device=device),
-            muscle_rest_length=f32([m.rest_length if m.rest_length is not None else r for m, r in zip(muscles, rest)]),
+            muscle_rest_length=f32(rest),
             muscle_stiffness=f32([m.stiffness for m in muscles]),
             muscle_damping=f32([m.damping for m in muscles]),
             muscle_sigma=f32([m.sigma for m in muscles]),
@@ -228,6 +243,7 @@ class MuscleArrays:
             muscle_force=wp.zeros(n, dtype=float, device=device),
             muscle_count=n,
             muscles_per_copy=per,
+            rest_length_host=rest,
         )
 
 

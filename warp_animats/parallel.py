@@ -44,9 +44,11 @@ def _worker(conn, scene, capacity: int, device: str | None):
         msg = conn.recv()
         if msg is None:
             return
-        genomes, shape, seed, heading = msg
+        genomes, shape, seed, heading, muscle_values = msg
         try:
-            res = ev.evaluate(genomes, seed=seed, shape=NetworkShape(*shape), start_heading=heading)
+            res = ev.evaluate(
+                genomes, seed=seed, shape=NetworkShape(*shape), start_heading=heading, muscle_values=muscle_values
+            )
             conn.send(("ok", res.fitness, res.failed, res.final_distance, res.env_steps))
         except Exception as e:
             conn.send(("error", f"{type(e).__name__}: {e}"))
@@ -98,9 +100,10 @@ class ParallelEvaluator:
         seed: int = 0,
         shape: NetworkShape | None = None,
         start_heading: np.ndarray | None = None,
+        muscle_values: dict[str, np.ndarray] | None = None,
     ) -> RolloutResult:
         """Evaluates ``genomes`` [N, G] (N <= capacity), each worker a contiguous share (and its share of the
-        optional ``start_heading`` [N], rad; see ``Evaluator.evaluate``)."""
+        optional ``start_heading`` [N], rad, and ``muscle_values``, each [N, muscles]; see ``Evaluator.evaluate``)."""
         t0 = time.perf_counter()
         g = np.asarray(genomes, dtype=np.float64)
         n = g.shape[0]
@@ -114,12 +117,18 @@ class ParallelEvaluator:
                 raise ValueError(
                     f"start_heading must have shape ({n},), one angle per network, got {start_heading.shape}"
                 )
+        if muscle_values is not None:
+            muscle_values = {k: np.asarray(v, dtype=np.float64) for k, v in muscle_values.items()}
+            for k, v in muscle_values.items():
+                if v.ndim != 2 or v.shape[0] != n:
+                    raise ValueError(f"muscle_values[{k!r}] must have shape ({n}, muscles), got {v.shape}")
         bounds, start, used = [], 0, []
         for h in self.handles:
             stop = min(n, start + h.capacity)
             if stop > start:
                 heading = None if start_heading is None else start_heading[start:stop]
-                h.conn.send((g[start:stop], (shape.n_inputs, shape.n_hidden, shape.n_outputs), seed, heading))
+                muscles = None if muscle_values is None else {k: v[start:stop] for k, v in muscle_values.items()}
+                h.conn.send((g[start:stop], (shape.n_inputs, shape.n_hidden, shape.n_outputs), seed, heading, muscles))
                 used.append(h)
                 bounds.append((start, stop))
             start = stop

@@ -115,6 +115,13 @@ class Evaluator:
         start = self.animat.rest_tracked_point().astype(np.float32)
         self.start = wp.array(np.tile(start, (n, 1)), dtype=wp.vec3, device=d)
         self.track_body = -1 if scene.fitness_point == "com" else scene.body_index(scene.fitness_point)
+        m = w.muscles
+        self._muscle_scene_values = {  # the scene's values, restored when a batch brings none of its own
+            "stiffness": m.muscle_stiffness.numpy().copy(),
+            "damping": m.muscle_damping.numpy().copy(),
+            "rest_length": np.tile(m.rest_length_host, self.capacity),
+        }
+        self._muscles_changed = False
         self._even = scene.simulation.substeps % 2 == 0
         self.build_seconds = time.perf_counter() - t0
 
@@ -295,6 +302,7 @@ class Evaluator:
         shape: NetworkShape | None = None,
         record: list[int] | np.ndarray | None = None,
         start_heading: np.ndarray | None = None,
+        muscle_values: dict[str, np.ndarray] | None = None,
     ) -> RolloutResult:
         """Runs one episode for every network and returns their fitness.
 
@@ -308,6 +316,10 @@ class Evaluator:
             start_heading: Optional start heading of each network's animat, rad, shape [N]: its rest pose turned
                 about the vertical through the tracked start point (the start distance to the light is kept).
                 Evaluating over varied starts makes evolution select swims that do not hang on one trajectory.
+            muscle_values: Optional muscle parameters of each network's animat (evolved with it, see
+                :mod:`warp_animats.muscle_genes`): ``{"stiffness" | "damping" | "rest_length_scale": values}``,
+                values [N, muscles per animat] in the scene's muscle order; parameters not given keep the scene's
+                values (None: the scene's muscles).
 
         Returns:
             The fitness per network and, if asked, the recording.
@@ -343,8 +355,39 @@ class Evaluator:
                 )
             if not np.all(np.isfinite(start_heading)):
                 raise ValueError("start_heading must hold finite angles (rad), got NaN or inf")
-
+        self._set_muscle_values(muscle_values, n)
         return self._episode(n, rec, seed, None, start_heading)
+
+    def _set_muscle_values(self, values: dict[str, np.ndarray] | None, n: int) -> None:
+        """Writes per-copy muscle parameters (copies past ``n`` and parameters not given: the scene's)."""
+        if values is None and not self._muscles_changed:
+            return
+        m = self.world.muscles
+        per = m.muscles_per_copy
+        base = self._muscle_scene_values
+        new = {k: v.reshape(self.capacity, per).copy() for k, v in base.items()}
+        for name, v in (values or {}).items():
+            if name not in ("stiffness", "damping", "rest_length_scale"):
+                raise ValueError(
+                    f"muscle_values: unknown parameter {name!r}; give stiffness, damping or rest_length_scale"
+                )
+            a = np.asarray(v, dtype=np.float64)
+            if a.shape != (n, per):
+                raise ValueError(
+                    f"muscle_values[{name!r}] must have shape ({n}, {per}) (networks x muscles), got {a.shape}"
+                )
+            low_ok = a > 0.0 if name == "rest_length_scale" else a >= 0.0
+            if not np.all(np.isfinite(a) & low_ok):
+                bound = "positive" if name == "rest_length_scale" else "non-negative"
+                raise ValueError(f"muscle_values[{name!r}] must be finite and {bound}")
+            if name == "rest_length_scale":
+                new["rest_length"][:n] *= a
+            else:
+                new[name][:n] = a
+        m.muscle_stiffness.assign(new["stiffness"].ravel().astype(np.float32))
+        m.muscle_damping.assign(new["damping"].ravel().astype(np.float32))
+        m.muscle_rest_length.assign(new["rest_length"].ravel().astype(np.float32))
+        self._muscles_changed = values is not None
 
     def evaluate_open_loop(
         self,

@@ -24,6 +24,7 @@ import numpy as np
 
 from . import __version__
 from .esp import ESP, ESPConfig, ESPState
+from .muscle_genes import MuscleGenes
 from .network import NetworkShape
 from .scene import Scene, parse_scene, scene_path
 
@@ -74,6 +75,8 @@ class RunConfig:
             scene's fixed start, as in the paper. The best network's recorded rollout uses the fixed start.
         step_multiple: The physics step is the scene's ``dt`` times this, with its substeps divided by it (the
             control period unchanged): a coarser, cheaper step for a CPU budget; 1: the scene's step.
+        muscle_genes: Muscle parameters evolved with the network, ``((parameter, low, high), ...)`` (see
+            :class:`warp_animats.muscle_genes.MuscleGenes`; the paper's section 6.4); None: the scene's muscles.
     """
 
     scene: str
@@ -90,6 +93,7 @@ class RunConfig:
     adapt_size: bool = False
     heading_jitter_deg: float = 0.0
     step_multiple: int = 1
+    muscle_genes: tuple | None = None
 
     def __post_init__(self):
         j = self.heading_jitter_deg
@@ -98,6 +102,18 @@ class RunConfig:
         m = self.step_multiple
         if isinstance(m, bool) or not isinstance(m, int) or m < 1:
             raise ValueError(f"RunConfig.step_multiple must be a positive integer, got {m!r}")
+        if self.muscle_genes is not None:
+            try:
+                genes = MuscleGenes.from_list(self.muscle_genes)
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"RunConfig.muscle_genes: {e}") from None
+            # tuples, so that a config read back from JSON (lists) compares equal
+            object.__setattr__(self, "muscle_genes", None if genes is None else genes.ranges)
+
+    @property
+    def genes(self) -> MuscleGenes | None:
+        """The evolved muscle parameters, or None."""
+        return None if self.muscle_genes is None else MuscleGenes(self.muscle_genes)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -132,7 +148,13 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 def esp_config(cfg: RunConfig, scene: Scene) -> ESPConfig:
     """The ESP configuration of a run: the paper's operators with the run's sizes; fitness is minimised."""
+    genes = cfg.genes
+    try:
+        extra = 0 if genes is None else genes.gene_count(scene)
+    except ValueError as e:
+        raise RunError(f"--evolve-muscle: {e}") from None
     return ESPConfig(
+        extra_genes=extra,
         n_inputs=scene.n_inputs,
         n_hidden=cfg.hidden,
         n_outputs=scene.n_outputs,
@@ -285,6 +307,7 @@ class Run:
         self.cfg = read_config(self.folder)
         self.scene = load_run_scene(self.folder, self.cfg)
         self.esp = ESP(esp_config(self.cfg, self.scene))
+        self.genes = self.cfg.genes
         self.progress = progress
         if (self.folder / CHECKPOINT).exists():
             self.state, self.rows, self.totals = load_checkpoint(self.folder)
@@ -312,6 +335,11 @@ class Run:
         rng = np.random.default_rng([int(self.cfg.seed), 0x5A17, int(state.evaluations)])
         return np.radians(rng.uniform(-j, j, n))
 
+    def _split(self, genomes: np.ndarray, shape: NetworkShape) -> tuple[np.ndarray, dict | None]:
+        """ESP's genomes [N, G + E] as networks [N, G] and the animats' muscle values (None without genes)."""
+        net, extra = self.esp.split(genomes, shape)
+        return net, None if self.genes is None else self.genes.decode(self.scene, extra)
+
     def evolve(self) -> None:
         """Evolves until the configured number of generations; checkpoints after every generation."""
         done = len(self.rows)
@@ -333,7 +361,10 @@ class Run:
             while len(self.rows) < self.cfg.generations:
                 genomes, state = self.esp.ask(self.state)
                 heading = self._start_headings(self.state, len(genomes))
-                res = ev.evaluate(genomes, seed=self.cfg.seed, shape=state.shape, start_heading=heading)
+                networks, muscles = self._split(genomes, state.shape)
+                res = ev.evaluate(
+                    networks, seed=self.cfg.seed, shape=state.shape, start_heading=heading, muscle_values=muscles
+                )
                 state, info = self.esp.tell(state, res.fitness)
                 self.state = state
                 self.totals["env_steps"] += int(res.env_steps)
@@ -382,9 +413,12 @@ class Run:
         from .rollout import Evaluator
 
         usd = self.cfg.usd if usd is None else usd
-        genome, fitness = self.esp.best(self.state)
+        best, fitness = self.esp.best(self.state)
         shape = self.state.best_shape or self.state.shape
-        ev = Evaluator(self.scene, capacity=1, device=self.cfg.device)
+        genome, extra = self.esp.split(best, shape)
+        # The best animat's own muscles, written into the scene: its recording, figures and USD show that animat.
+        scene = self.scene if self.genes is None else self.genes.apply(self.scene, extra)
+        ev = Evaluator(scene, capacity=1, device=self.cfg.device)
         res = ev.evaluate(genome[None, :], seed=self.cfg.seed, shape=shape, record=[0])
         rec = res.recording
         rec.meta.update({"generation": len(self.rows), "fitness": float(fitness)})
@@ -392,6 +426,7 @@ class Run:
         np.savez(
             buf,
             genome=genome,
+            muscle_genes=np.asarray(extra, dtype=np.float64),
             shape=np.array([shape.n_inputs, shape.n_hidden, shape.n_outputs]),
             fitness=np.array(fitness),
             scene_name=np.array(self.scene.name),
@@ -429,6 +464,8 @@ class Run:
             "env_steps_per_second": round(self.totals["env_steps"] / max(self.totals["sim_seconds"], 1e-9), 1),
             "n_hidden": shape.n_hidden,
         }
+        if self.genes is not None:
+            summary["muscles"] = self.genes.describe(self.scene, extra)
         atomic_write_text(self.folder / "summary.json", json.dumps(summary, indent=2))
         return summary
 
@@ -442,6 +479,7 @@ def load_best(folder: Path) -> tuple[np.ndarray, NetworkShape, Scene, RunConfig,
     try:
         with np.load(path, allow_pickle=False) as d:
             genome = d["genome"].astype(np.float64)
+            extra = d["muscle_genes"].astype(np.float64) if "muscle_genes" in d.files else np.zeros(0)
             shape = NetworkShape(*[int(v) for v in d["shape"]])
             fitness = float(d["fitness"])
             scene_text = str(d["scene_toml"])
@@ -456,4 +494,12 @@ def load_best(folder: Path) -> tuple[np.ndarray, NetworkShape, Scene, RunConfig,
             f"weights) does not fit scene '{scene.name}' ({scene.n_inputs} inputs, {scene.n_outputs} "
             "outputs)"
         )
+    genes = cfg.genes
+    if genes is not None:
+        try:
+            scene = genes.apply(scene, extra)  # the best animat's own muscles
+        except ValueError as e:
+            raise RunError(f"{path}: {e}") from None
+    elif extra.size:
+        raise RunError(f"{path}: holds {extra.size} muscle genes but its config evolves none (muscle_genes)")
     return genome, shape, scene, cfg, fitness

@@ -160,6 +160,7 @@ class MuscleSpec:
     sigma: float = 0.0
     side: int = 1
     max_force: float = 0.0
+    rest_length_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -544,6 +545,7 @@ def parse_scene(data: dict, *, file: str = "<scene>") -> Scene:
             sigma=r.num("sigma", 0.0, required=kind == "spring", minimum=0.0, maximum=0.999999),
             side=r.int("side", 1, required=kind == "spring"),
             max_force=r.num("max_force", 0.0, required=kind == "viscoelastic", nonneg=True),
+            rest_length_scale=r.num("rest_length_scale", 1.0, required=False, positive=True),
         )
         if spec.side not in (1, -1):
             r.fail("side", f"must be 1 (active) or -1 (passive), got {spec.side}")
