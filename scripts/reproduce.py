@@ -1184,6 +1184,42 @@ def per_seed(runs_e, get) -> str:
     return ", ".join(fmt(get(r)) for r in runs_e)
 
 
+def muscle_gene_report(experiment: str, runs_e: list, settings: dict) -> list[str]:
+    """The evolved muscle parameters of each seed's best animat, one row per network output (its first muscle;
+    the muscles an output drives share its genes), with the scene's value; nothing without evolved muscles."""
+    from warp_animats.scene import load_scene
+
+    genes = settings.get("muscle_genes")
+    if not genes or not runs_e or "muscles" not in runs_e[0]["summary"]:
+        return []
+    scene = load_scene(EXPERIMENTS[experiment][0])
+    first = {}
+    for m in scene.muscles:
+        first.setdefault(m.command, m)
+    rows = []
+    for name, low, high in genes:
+        for command in sorted(first):
+            m = first[command]
+            values = [r["summary"]["muscles"][m.name][name] for r in runs_e]
+            own = m.rest_length_scale if name == "rest_length_scale" else getattr(m, name)
+            rows.append(
+                [
+                    f"{m.name}: {name}",
+                    f"[{low:g}, {high:g}]",
+                    fmt(own),
+                    f"{fmt(float(np.mean(values)))} ± {fmt(float(np.std(values)))}",
+                    ", ".join(fmt(v) for v in values),
+                ]
+            )
+    seeds = ", ".join(str(r["seed"]) for r in runs_e)
+    return [
+        "Evolved muscle parameters of the best animat of each seed (per network output; the muscles an output "
+        "drives, e.g. the left and the right copy, share them):",
+        "",
+        *table(["muscle: parameter", "range", "scene", "mean ± std", f"per seed ({seeds})"], rows),
+    ]
+
+
 def report(results: dict) -> str:
     s = results["settings"]
     runs, agg, base, ver = results["runs"], results["aggregate"], results["baselines"], results["verdicts"]
@@ -1311,6 +1347,7 @@ def report(results: dict) -> str:
             ]
         seeds = ", ".join(str(r["seed"]) for r in runs[e])
         L += table(["measure", "mean ± std", "min", "max", f"per seed ({seeds})"], rows)
+        L += muscle_gene_report(e, runs[e], s)
 
     if "claim1" in ver:
         c = ver["claim1"]

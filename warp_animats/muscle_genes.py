@@ -5,7 +5,8 @@ A :class:`MuscleGenes` names which muscle parameters evolve and the range of eac
 output) that drives muscles, so the two copies of a frog muscle (one output drives the left and the right leg) or
 the two muscles of a fish's antagonistic pair share their values. ESP evolves the genes as one extra subpopulation
 (:attr:`warp_animats.esp.ESPConfig.extra_genes`); a gene ``g`` (unbounded, like a weight) maps into its range as
-``low + (high - low) * sigmoid(g)``, so mutation never leaves the range.
+``low + (high - low) * sigmoid(g)``, so mutation never leaves the range. Genes start like the weights, uniform in
+``[-6, 6]``, so about half of the first generation's values lie in the outer 5 % at either end of each range.
 
 Parameters (units of :class:`warp_animats.muscles.MuscleDef`):
 
