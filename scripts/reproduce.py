@@ -99,7 +99,7 @@ MARK_END = "<!-- END reproduce.py {scale} -->"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from warp_animats.cli import jitter_degrees
+    from warp_animats.cli import add_evolve_muscle_option, jitter_degrees
 
     p = argparse.ArgumentParser(
         prog="reproduce.py",
@@ -163,15 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="evolve at the scenes' own physics step instead of the CPU budget's twice-coarser one (about twice the "
         "time); scale '<scale>-scenestep' with its own folders and report markers",
     )
-    p.add_argument(
-        "--evolve-muscle",
-        nargs=3,
-        action="append",
-        default=None,
-        metavar=("PARAMETER", "LOW", "HIGH"),
-        help="evolve a muscle parameter with the network in the muscle-driven experiments (run_esp.py's option, "
-        "the paper's section 6.4; repeat for several); scale '<scale>-muscles' with its own folders and report "
-        "markers",
+    add_evolve_muscle_option(
+        p, where=" in the muscle-driven experiments (scale '<scale>-muscles' with its own folders and report markers)"
     )
     p.add_argument("--progress", action="store_true", help="show each run's progress bar")
     p.add_argument("--skip-runs", action="store_true", help="do not evolve: report the finished runs only")
@@ -180,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def resolve_settings(args) -> dict:
     import warp as wp
+
+    from warp_animats.cli import muscle_genes_of
 
     wp.config.quiet = True
     budget = PAPER_BUDGET if args.paper_scale else CPU_BUDGET
@@ -210,16 +205,11 @@ def resolve_settings(args) -> dict:
         default_out = f"{default_out}-{tag}"
         default_docs = None if default_docs is None else default_docs / tag
         scale = f"{scale}-{tag}"
-    genes = None
-    if args.evolve_muscle:
-        from warp_animats.cli import muscle_gene
-        from warp_animats.muscle_genes import MuscleGenes
-
-        try:
-            genes = MuscleGenes(tuple(muscle_gene(v) for v in args.evolve_muscle)).ranges
-        except (argparse.ArgumentTypeError, ValueError) as e:
-            message = str(e).removeprefix("--evolve-muscle: ")
-            raise SystemExit(f"reproduce.py: error: --evolve-muscle: {message}") from None
+    try:
+        genes = muscle_genes_of(args.evolve_muscle)
+    except ValueError as e:
+        raise SystemExit(f"reproduce.py: error: {e}") from None
+    if genes is not None:
         default_out = f"{default_out}-muscles"
         default_docs = None if default_docs is None else default_docs / "muscles"
         scale = f"{scale}-muscles"

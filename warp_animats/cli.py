@@ -49,18 +49,38 @@ def jitter_degrees(text: str) -> float:
     return value
 
 
-def muscle_gene(values: list[str]) -> tuple[str, float, float]:
-    """``--evolve-muscle PARAMETER LOW HIGH`` as a checked ``(parameter, low, high)``."""
-    name, low, high = values
+def add_evolve_muscle_option(parser: argparse.ArgumentParser, *, where: str = "") -> None:
+    """Adds ``--evolve-muscle PARAMETER LOW HIGH`` (repeatable; read it with :func:`muscle_genes_of`)."""
+    parser.add_argument(
+        "--evolve-muscle",
+        nargs=3,
+        action="append",
+        default=None,
+        metavar=("PARAMETER", "LOW", "HIGH"),
+        help=f"evolve a muscle parameter with the network{where}, per network output, in [LOW, HIGH] (the paper's "
+        "section 6.4); PARAMETER is stiffness (k), damping (b) or rest_length_scale (the natural length over the "
+        "scene's); repeat for several (default: the scene's muscles)",
+    )
+
+
+def muscle_genes_of(values: list[list[str]] | None) -> tuple | None:
+    """The checked ``((parameter, low, high), ...)`` of ``--evolve-muscle`` options, or None.
+
+    Raises:
+        ValueError: naming the option and what is wrong.
+    """
+    if not values:
+        return None
+    rows = []
+    for name, low, high in values:
+        try:
+            rows.append((name, float(low), float(high)))
+        except ValueError:
+            raise ValueError(f"--evolve-muscle {name} {low} {high}: LOW and HIGH must be numbers") from None
     try:
-        row = (name, float(low), float(high))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--evolve-muscle {name} {low} {high}: LOW and HIGH must be numbers") from None
-    try:
-        MuscleGenes((row,))
+        return MuscleGenes(tuple(rows)).ranges
     except ValueError as e:
-        raise argparse.ArgumentTypeError(f"--evolve-muscle: {e}") from None
-    return row
+        raise ValueError(f"--evolve-muscle: {e}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -123,16 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="start every evaluation with the animat turned by a random angle in [-DEG, DEG] about the vertical, "
         "so that evolution selects swims that do not hang on one trajectory (default: 0, the paper's fixed start)",
     )
-    p.add_argument(
-        "--evolve-muscle",
-        nargs=3,
-        action="append",
-        default=None,
-        metavar=("PARAMETER", "LOW", "HIGH"),
-        help="evolve a muscle parameter with the network, per network output, in [LOW, HIGH] (the paper's section "
-        "6.4); PARAMETER is stiffness (k), damping (b) or rest_length_scale (the natural length over the scene's); "
-        "repeat for several (default: the scene's muscles)",
-    )
+    add_evolve_muscle_option(p)
     p.add_argument(
         "--step-multiple",
         type=_positive_int,
@@ -158,13 +169,9 @@ def main(argv: list[str] | None = None) -> int:
     from .run import Run, RunConfig, RunError, esp_config, prepare_folder, scene_for_run
 
     try:
-        genes = tuple(muscle_gene(v) for v in args.evolve_muscle) if args.evolve_muscle else None
-        if genes is not None:
-            MuscleGenes(genes)  # a parameter given twice
-    except argparse.ArgumentTypeError as e:
-        return _fail(str(e))
+        genes = muscle_genes_of(args.evolve_muscle)
     except ValueError as e:
-        return _fail(f"--evolve-muscle: {e}")
+        return _fail(str(e))
     try:
         if args.resume is not None:
             folder = args.resume
