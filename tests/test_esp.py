@@ -446,6 +446,15 @@ def test_same_seed_same_run_different_seed_different_run():
     assert gen_a.random() == gen_b.random() and not np.array_equal(esp.init(gen_a).subpops, state_a.subpops)
 
 
+def assert_same_state(a, b):
+    """Bit for bit: the same arrays (dtype and bytes) and the same JSON text."""
+    arrays_a, meta_a = a.to_arrays()
+    arrays_b, meta_b = b.to_arrays()
+    assert meta_a == meta_b and arrays_a.keys() == arrays_b.keys()
+    for key in arrays_a:
+        assert arrays_a[key].dtype == arrays_b[key].dtype and arrays_a[key].tobytes() == arrays_b[key].tobytes()
+
+
 @pytest.mark.parametrize("k", [9, 14])
 def test_save_and_resume_reproduce_the_uninterrupted_run_bitwise(tmp_path, k):
     # Seed 17 bursts after generations 4 and 11, removes a unit in the lesion round after 14 and adds one after 20;
@@ -462,11 +471,7 @@ def test_save_and_resume_reproduce_the_uninterrupted_run_bitwise(tmp_path, k):
     assert path.exists()  # written at exactly the given path
     resumed, tail = run_log(esp, esp.load_state(path), 40)
     assert_same_log(head + tail, full_log)
-    arrays_a, meta_a = final.to_arrays()
-    arrays_b, meta_b = resumed.to_arrays()
-    assert meta_a == meta_b and arrays_a.keys() == arrays_b.keys()
-    for key in arrays_a:
-        assert arrays_a[key].dtype == arrays_b[key].dtype and arrays_a[key].tobytes() == arrays_b[key].tobytes()
+    assert_same_state(final, resumed)
 
 
 def test_state_round_trips_with_a_pending_ask_and_embeds_in_other_files(tmp_path):
@@ -811,11 +816,7 @@ def test_save_and_resume_with_extra_genes_reproduce_the_uninterrupted_run_bitwis
         assert "extra_subpop" in data.files
     resumed, tail = run_log_extra(esp, esp.load_state(path), 40)
     assert_same_log(head + tail, full_log)
-    arrays_a, meta_a = final.to_arrays()
-    arrays_b, meta_b = resumed.to_arrays()
-    assert meta_a == meta_b and arrays_a.keys() == arrays_b.keys()
-    for key in arrays_a:
-        assert arrays_a[key].dtype == arrays_b[key].dtype and arrays_a[key].tobytes() == arrays_b[key].tobytes()
+    assert_same_state(final, resumed)
     copied = final.copy()
     assert copied.extra_subpop is not final.extra_subpop
     np.testing.assert_array_equal(copied.extra_subpop, final.extra_subpop)
