@@ -86,6 +86,13 @@ def test_per_copy_muscles_swim_as_the_scene_with_those_muscles(frog, device):
     evolved = batch.evaluate(networks, muscle_values=genes.decode(scene, muscle_genes))
     again = batch.evaluate(networks)
     np.testing.assert_array_equal(again.fitness, plain.fitness)
+    batch.evaluate(networks, muscle_values=genes.decode(scene, muscle_genes))
+    hold = np.full((3, scene.n_outputs), 0.5)
+    open_loop = batch.evaluate_open_loop(lambda t: hold, count=3)  # an open-loop batch swims the scene's muscles
+    assert (
+        open_loop.fitness[0]
+        == Evaluator(scene, capacity=1, device=device).evaluate_open_loop(lambda t: hold[:1]).fitness[0]
+    )
     assert np.all(np.abs(evolved.fitness - plain.fitness) > 1e-4)  # the muscles matter
     for i in range(3):
         own = genes.apply(scene, muscle_genes[i])

@@ -130,6 +130,6 @@ class MuscleGenes:
         return dataclasses.replace(scene, muscles=tuple(muscles))
 
     def describe(self, scene: Scene, genes: np.ndarray) -> dict[str, dict[str, float]]:
-        """``{muscle name: {parameter: value}}`` of one animat (for summaries)."""
-        values = self.decode(scene, np.asarray(genes, dtype=np.float64).reshape(-1))
-        return {m.name: {name: float(v[i]) for name, v in values.items()} for i, m in enumerate(scene.muscles)}
+        """``{muscle name: {parameter: value}}`` of one animat, as :meth:`apply` writes them (for summaries)."""
+        own = self.apply(scene, genes)
+        return {m.name: {name: float(getattr(m, name)) for name, _, _ in self.ranges} for m in own.muscles}

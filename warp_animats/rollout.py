@@ -413,6 +413,7 @@ class Evaluator:
         rec = None if record is None else np.asarray(record, dtype=np.int64)
         if rec is not None and (rec.ndim != 1 or np.any(rec < 0) or np.any(rec >= count)):
             raise ValueError(f"record must list copy indices in 0..{count - 1}, got {record!r}")
+        self._set_muscle_values(None, count)
         return self._episode(count, rec, seed, command_fn, None)
 
     def _episode(self, n, rec, seed, command_fn, start_heading) -> RolloutResult:
