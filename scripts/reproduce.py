@@ -372,6 +372,7 @@ def experiment_geometries(settings) -> dict:
 
 
 def analyse_runs(settings, geometries: dict) -> dict:
+    from warp_animats import analysis
     from warp_animats.animat import Animat
     from warp_animats.recording import Recording
     from warp_animats.run import load_run_scene, read_config
@@ -392,12 +393,16 @@ def analyse_runs(settings, geometries: dict) -> dict:
                 # the scene file changed since this run: measure it on the scene it was run on
                 geometry = Animat(load_run_scene(folder, read_config(folder)), device="cpu").geometry()
             log = read_log(folder)
+            measures = measures_of(experiment, geometry, rec)
+            if experiment not in FISH:  # the viscoelastic muscles' tension against eq. 10's u = U s
+                u_max = np.array([m.max_force for m in load_run_scene(folder, read_config(folder)).muscles])
+                measures["muscle"] = analysis.muscle_tension_measures(geometry, rec, u_max)
             runs[experiment].append(
                 {
                     "seed": seed,
                     "folder": str(folder),
                     "summary": summary,
-                    "measures": measures_of(experiment, geometry, rec),
+                    "measures": measures,
                     "curve": {
                         "generation": [r["generation"] for r in log],
                         "evaluations": [r["evaluations"] for r in log],
@@ -1170,6 +1175,12 @@ FROG_LABELS = {
 }
 
 
+MUSCLE_TENSION_LABELS = {
+    "tension_over_activation": "muscle tension / contracting force u = U s (eq. 8 / eq. 10), summed",
+    "peak_tension_over_max": "peak muscle tension / U",
+}
+
+
 def per_seed(runs_e, get) -> str:
     return ", ".join(fmt(get(r)) for r in runs_e)
 
@@ -1197,7 +1208,7 @@ def muscle_gene_report(experiment: str, runs_e: list, settings: dict) -> list[st
                     f"{m.name}: {name}",
                     f"[{low:g}, {high:g}]",
                     fmt(own),
-                    f"{fmt(float(np.mean(values)))} ± {fmt(float(np.std(values)))}",
+                    pm(stats(values)),
                     ", ".join(fmt(v) for v in values),
                 ]
             )
@@ -1335,6 +1346,18 @@ def report(results: dict) -> str:
                 ]
                 for k in FROG_KEYS
             ]
+            if all("muscle" in r["measures"] for r in runs[e]):
+                for k, label in MUSCLE_TENSION_LABELS.items():
+                    st = stats([r["measures"]["muscle"][k] for r in runs[e]])
+                    rows.append(
+                        [
+                            label,
+                            pm(st),
+                            fmt(st["min"]),
+                            fmt(st["max"]),
+                            per_seed(runs[e], lambda r, k=k: r["measures"]["muscle"][k]),
+                        ]
+                    )
         seeds = ", ".join(str(r["seed"]) for r in runs[e])
         L += table(["measure", "mean ± std", "min", "max", f"per seed ({seeds})"], rows)
         L += muscle_gene_report(e, runs[e], s)

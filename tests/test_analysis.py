@@ -266,3 +266,24 @@ def test_errors():
         analysis.oscillation_measures(g, make_recording(t, hinge=np.zeros((t.shape[0], 2))))
     with pytest.raises(ValueError, match="no hinge 'hip_l'"):
         analysis.frog_measures(g, make_recording(seconds(4.0), hinge=np.zeros((201, 2))), transient=1.0)
+
+
+def test_muscle_tension_measures_against_the_activation_force():
+    # The synthetic muscles pull F = 20 (l - l0)+ + s (eq. 10 with U = 1 N plus a stretch term): the ratio is the
+    # closed form sum F / sum s over the steady window, and U = 2 N halves it.
+    from tests.synthetic_rollout import make_geometry, make_recording
+
+    geometry = make_geometry()
+    rec = make_recording(geometry, steps=60)
+    m = analysis.muscle_tension_measures(geometry, rec, np.ones(len(geometry.muscles)), index=1)
+    steady = rec.time >= 0.5 - 1e-9
+    s = np.clip(rec.command[steady, 1][:, [mu.command for mu in geometry.muscles]], 0.0, 1.0)
+    force = rec.muscle_force[steady, 1]
+    assert m["tension_over_activation"] == pytest.approx(force.sum() / s.sum(), rel=1e-12)
+    assert m["tension_over_activation"] > 1.0  # the stretch term adds force
+    assert m["peak_tension_over_max"] == pytest.approx(force.max(), rel=1e-12)
+    assert m["mean_tension_n"] == pytest.approx(force.mean(), rel=1e-12)
+    half = analysis.muscle_tension_measures(geometry, rec, np.full(len(geometry.muscles), 2.0), index=1)
+    assert half["tension_over_activation"] == pytest.approx(0.5 * m["tension_over_activation"], rel=1e-12)
+    with pytest.raises(ValueError, match="one positive U"):
+        analysis.muscle_tension_measures(geometry, rec, np.ones(2), index=1)

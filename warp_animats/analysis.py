@@ -451,3 +451,47 @@ def frog_measures(
         "fold_depth": float(np.max(np.min(theta / hi[None, :], axis=1))),
         "moving_deg_per_s": float(moving_deg_per_s),
     }
+
+
+def muscle_tension_measures(
+    geometry: AnimatGeometry,
+    recording: Recording,
+    max_force: np.ndarray,
+    *,
+    index: int = 0,
+    transient: float = TRANSIENT_SECONDS,
+) -> dict:
+    """How the viscoelastic muscles' tension compares with their contracting force ``u = U s`` (eq. 10).
+
+    Eq. 8 gives ``F = u (1 - k x - b dx/dt)``: the stiffness and damping terms take force away while a muscle
+    shortens below its natural length ``L_v`` or shortens fast, and add force while it is stretched beyond ``L_v``
+    or lengthens. Over the steady window (samples ``t >= t_0 + transient``):
+
+    * ``tension_over_activation``: ``sum_k,m F_m(t_k) / sum_k,m u_m(t_k)``, the muscles' work-free "strength"
+      relative to eq. 10 alone (1 when ``k = b = 0``; the scene's ``k = 10 1/m``, ``b = 0.05 s/m`` give about 1);
+    * ``peak_tension_over_max``: ``max_k,m F_m(t_k) / U_m``;
+    * ``mean_tension_n``: the mean tension over muscles and samples, N.
+
+    Args:
+        geometry: The animat (its muscles' commands).
+        recording: The rollout; its ``command`` and ``muscle_force`` samples.
+        max_force: ``U`` per muscle, N, shape [M] (the scene's ``max_force``).
+        index: Which recorded copy.
+        transient: Start-up time left out, s.
+    """
+    muscles = geometry.muscles
+    if not muscles:
+        raise ValueError(f"animat '{geometry.scene}' has no muscles")
+    u_max = np.asarray(max_force, dtype=np.float64)
+    if u_max.shape != (len(muscles),) or np.any(u_max <= 0.0):
+        raise ValueError(f"max_force must hold one positive U (N) per muscle ({len(muscles)}), got {u_max!r}")
+    steady = steady_mask(recording.time, transient)
+    command = np.asarray(recording.command, dtype=np.float64)[steady, index]
+    force = np.asarray(recording.muscle_force, dtype=np.float64)[steady, index]
+    u = u_max[None, :] * np.clip(command[:, [m.command for m in muscles]], 0.0, 1.0)
+    total_u = float(u.sum())
+    return {
+        "tension_over_activation": float(force.sum()) / total_u if total_u > 0.0 else math.nan,
+        "peak_tension_over_max": float(np.max(force / u_max[None, :])),
+        "mean_tension_n": float(force.mean()),
+    }
