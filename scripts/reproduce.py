@@ -1511,6 +1511,7 @@ def report(results: dict) -> str:
         ("frog_joint_ranges.png", "the range each left-leg joint sweeps, per frog seed"),
         ("fitness_curves.png", "best fitness so far per generation over seeds, with the baselines"),
     ]
+    L += scene_muscle_report(results.get("scene_muscle_rerun", {}))
     L += transfer_report(results.get("timestep_transfer", {}))
     L += ["### Figures (in `" + s["docs"] + "`)", ""]
     docs = ROOT / s["docs"] if not Path(s["docs"]).is_absolute() else Path(s["docs"])
@@ -1647,6 +1648,68 @@ def timestep_transfer(settings, *, factors=(1, 2, 4), offsets=LIGHT_OFFSETS) -> 
     return out
 
 
+def scene_muscle_rerun(settings, runs: dict, geometries: dict) -> dict:
+    """Each evolved-muscle run's best network re-simulated with the scene's own muscles: how much of its swim and
+    stroke it owes to the muscles evolved with it. Empty without evolved muscles."""
+    from warp_animats.rollout import Evaluator
+    from warp_animats.run import load_best, load_run_scene, read_config
+
+    out = {}
+    if not settings.get("muscle_genes"):
+        return out
+    for experiment in settings["experiments"]:
+        rows = []
+        for r in runs.get(experiment, []):
+            folder = Path(r["folder"])
+            cfg = read_config(folder)
+            if cfg.muscle_genes is None:
+                continue
+            genome, shape, _, _, _ = load_best(folder)
+            scene = load_run_scene(folder, cfg)  # the scene as run, with its own muscles
+            res = Evaluator(scene, capacity=1, device="cpu").evaluate(genome[None, :], shape=shape, record=[0])
+            measures = measures_of(experiment, geometries[experiment], res.recording)
+            rows.append(
+                {
+                    "seed": r["seed"],
+                    "fitness": float(res.fitness[0]),
+                    "evolved_fitness": fixed_start_fitness(r),
+                    "measures": measures,
+                    "evolved_measures": r["measures"],
+                }
+            )
+        if rows:
+            out[experiment] = rows
+    return out
+
+
+def scene_muscle_report(rerun: dict) -> list[str]:
+    L = []
+    for e, rows in rerun.items():
+        L += [
+            f"### {EXPERIMENTS[e][1]}: the evolved networks with the scene's muscles",
+            "",
+            "Each seed's best network re-simulated with the scene's muscles instead of those evolved with it "
+            "(evolved → scene's):",
+            "",
+        ]
+        body = []
+        for x in rows:
+            a, b = x["evolved_measures"], x["measures"]
+            cells = [x["seed"], f"{fmt(x['evolved_fitness'])} → {fmt(x['fitness'])}"]
+            cells.append(f"{fmt(a['swim']['final_fraction'])} → {fmt(b['swim']['final_fraction'])}")
+            if "frog" in a:
+                for j in a["frog"]["joints"]:
+                    ra, rb = a["frog"]["joints"][j]["range_fraction"], b["frog"]["joints"][j]["range_fraction"]
+                    cells.append(f"{fmt(ra)} → {fmt(rb)}")
+                cells.append(f"{fmt(a['frog']['fold_depth'])} → {fmt(b['frog']['fold_depth'])}")
+            body.append(cells)
+        header = ["seed", "fitness Σ D(t) (m)", "final distance / start"]
+        if rows and "frog" in rows[0]["measures"]:
+            header += [f"{j} range / limits" for j in rows[0]["measures"]["frog"]["joints"]] + ["fold depth"]
+        L += table(header, body)
+    return L
+
+
 def transfer_report(transfer: dict) -> list[str]:
     if not transfer:
         return []
@@ -1723,6 +1786,7 @@ def main(argv=None) -> int:
     ver = verdicts(runs, base)
     diagnostics = {"frog_knee": knee_diagnostics(settings)} if "frog" in settings["experiments"] else {}
     transfer = timestep_transfer(settings)
+    muscle_rerun = scene_muscle_rerun(settings, runs, geometries)
     docs = settings["docs"]
     docs.mkdir(parents=True, exist_ok=True)
     if all(runs.get(e) for e in FISH):
@@ -1767,6 +1831,7 @@ def main(argv=None) -> int:
         "verdicts": ver,
         "diagnostics": diagnostics,
         "timestep_transfer": transfer,
+        "scene_muscle_rerun": muscle_rerun,
     }
     results = clean(results, drop=("recording",))
     (docs / "results.json").write_text(json.dumps(results, indent=1))
