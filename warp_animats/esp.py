@@ -663,11 +663,6 @@ class ESP:
         r = self._config.init_range
         return rng.uniform(-r, r, size=size)
 
-    def _network_part(self, genome: np.ndarray, shape: NetworkShape) -> tuple[np.ndarray, np.ndarray]:
-        """One stored genome [G + E] as (network genome [G], extra genes [E]); the module functions take the first."""
-        g = shape.genome_size
-        return genome[:g], genome[g:]
-
     # ------------------------------------------------------------------------------------------------------ public
 
     def init(self, rng: np.random.Generator | int) -> ESPState:
@@ -732,7 +727,7 @@ class ESP:
 
     def _pending_genomes(self, state: ESPState) -> np.ndarray:
         if state.pending_kind == "lesion":
-            net, tail = self._network_part(state.centre_genome, state.shape)
+            net, tail = self.split(state.centre_genome, state.shape)
             return np.stack([np.concatenate([lesion_genome(net, state.shape, j), tail]) for j in range(state.n_hidden)])
         return self._compose(state, state.pending_composition)
 
@@ -812,7 +807,7 @@ class ESP:
         """Delta coding: subpopulation ``i`` becomes neuron ``i`` of the centre network plus Cauchy noise."""
         c = self._config
         shape = state.shape
-        net, tail = self._network_part(state.centre_genome, shape)
+        net, tail = self.split(state.centre_genome, shape)
         chrom, phi = _chromosomes(net, shape)
         n_burst = state.n_hidden - (1 if skip_last else 0)  # a just-added subpopulation stays random
         noise = truncated_cauchy(rng, c.burst_scale, (n_burst, c.subpop_size, shape.chromosome_size), cut=c.cauchy_cut)
@@ -833,7 +828,7 @@ class ESP:
 
     def _remove_unit(self, state: ESPState, unit: int) -> None:
         i_n = state.n_inputs
-        net, tail = self._network_part(state.centre_genome, state.shape)
+        net, tail = self.split(state.centre_genome, state.shape)
         state.centre_genome = np.concatenate([remove_hidden_unit(net, state.shape, unit), tail])
         state.subpops = np.delete(np.delete(state.subpops, unit, axis=0), i_n + unit, axis=2)
         state.n_hidden -= 1
@@ -841,7 +836,7 @@ class ESP:
 
     def _add_unit(self, state: ESPState, rng: np.random.Generator) -> None:
         i_n, h_n = state.n_inputs, state.n_hidden
-        net, tail = self._network_part(state.centre_genome, state.shape)
+        net, tail = self.split(state.centre_genome, state.shape)
         state.centre_genome = np.concatenate([add_hidden_unit(net, state.shape), tail])
         grown = np.insert(state.subpops, i_n + h_n, 0.0, axis=2)
         new = self._random_neurons(rng, (1, state.subpop_size, grown.shape[2]))
