@@ -401,12 +401,13 @@ def test_run_stops_at_max_generations():
 # ------------------------------------------------------------------------------------------ determinism, resume
 
 
-def run_log(esp: ESP, state: ESPState, generations: int) -> tuple[ESPState, list]:
+def run_log(esp: ESP, state: ESPState, generations: int, fitness=None) -> tuple[ESPState, list]:
+    fitness = xor_fitness if fitness is None else fitness
     log = []
     while state.generation < generations:
         genomes, state = esp.ask(state)
         # Rounded XOR error: plateaus make the run stagnate, burst and adapt its size often.
-        state, info = esp.tell(state, np.round(xor_fitness(genomes, state.shape), 2))
+        state, info = esp.tell(state, np.round(fitness(genomes, state.shape), 2))
         log.append((genomes, repr(info)))
     return state, log
 
@@ -789,14 +790,7 @@ def test_esp_evolves_extra_genes_together_with_the_network():
 
 
 def run_log_extra(esp: ESP, state: ESPState, generations: int) -> tuple[ESPState, list]:
-    log = []
-    fitness = xor_and_extra_fitness(esp)
-    while state.generation < generations:
-        genomes, state = esp.ask(state)
-        # Rounded, as in run_log: plateaus make the run burst and adapt its size often.
-        state, info = esp.tell(state, np.round(fitness(genomes, state.shape), 2))
-        log.append((genomes, repr(info)))
-    return state, log
+    return run_log(esp, state, generations, fitness=xor_and_extra_fitness(esp))
 
 
 @pytest.mark.parametrize("k", [12, 25])
