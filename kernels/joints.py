@@ -65,6 +65,7 @@ def eval_hinge_torques(
     hinge_axis: wp.array(dtype=wp.vec3),
     hinge_stiffness: wp.array(dtype=float),
     hinge_target: wp.array(dtype=float),
+    hinge_damping: wp.array(dtype=float),
     hinge_lower: wp.array(dtype=float),
     hinge_upper: wp.array(dtype=float),
     hinge_limit_ke: wp.array(dtype=float),
@@ -72,10 +73,12 @@ def eval_hinge_torques(
     # outputs
     body_f: wp.array(dtype=wp.spatial_vector),
 ):
-    """Explicit hinge torques: the spring toward the target and, where a hinge has soft limits, the end stops.
+    """Explicit hinge torques: the spring toward the target, the damping and, where a hinge has soft limits, the
+    end stops.
 
-    ``tau = ke (target - theta)`` (the target clamped to the limits), plus beyond a soft limit
-    ``limit_ke (limit - theta) - limit_kd dtheta/dt``. The torque turns the child about the world hinge axis and the
+    ``tau = ke (target - theta) - kd dtheta/dt`` (the target clamped to the limits; a PD servo where a drive sets
+    the target), plus beyond a soft limit ``limit_ke (limit - theta) - limit_kd dtheta/dt``. ``body_qd`` is the twist
+    the step evaluates velocity-dependent forces at. The torque turns the child about the world hinge axis and the
     parent the other way: a pure couple, so it is the same about either centre of mass.
     """
     tid = wp.tid()
@@ -89,9 +92,13 @@ def eval_hinge_torques(
     upper = hinge_upper[tid]
     tau = hinge_stiffness[tid] * (wp.clamp(hinge_target[tid], lower, upper) - theta)
     ke = hinge_limit_ke[tid]
+    kd = hinge_damping[tid]
     a = wp.quat_rotate(qp * fp, hinge_axis[tid])
-    if ke > 0.0 and (theta < lower or theta > upper):
+    rate = float(0.0)
+    if kd > 0.0 or ke > 0.0:
         rate = wp.dot(a, wp.spatial_top(body_qd[bc]) - wp.spatial_top(body_qd[bp]))
+    tau = tau - kd * rate
+    if ke > 0.0 and (theta < lower or theta > upper):
         # a stop pushes and never pulls (the damping would pull on the way out, and hold the joint in the stop)
         if theta < lower:
             tau = tau + wp.max(ke * (lower - theta) - hinge_limit_kd[tid] * rate, 0.0)

@@ -352,3 +352,29 @@ def test_a_step_too_coarse_for_a_hinge_spring_names_the_hinge_and_the_fix():
     # j1's passive spring (1e-3 N m/rad on plates of ~4e-7 kg m^2 reduced inertia) is explicit: stable up to ~20 ms
     with pytest.raises(ValueError, match=r"scene 'plate_fish': hinge 'j1'.*too stiff for the time step 0.04 s"):
         Evaluator(coarse, capacity=1, device="cpu")
+
+
+def test_drive_model_and_joint_damping_are_read_checked_and_built(tmp_path):
+    from warp_animats.animat import scene_definitions
+    from warp_animats.scene import scene_path
+
+    data = tomllib.loads(scene_path("plate_fish_direct").read_text())
+    # an older scene file (no model, no damping) keeps its meaning: compliant servos, no damping
+    _, hinges, _, _ = scene_definitions(parse_scene(copy.deepcopy(data), file="direct.toml"))
+    assert all(h.servo and h.drive_kd == 0.0 for h in hinges)
+
+    d = copy.deepcopy(data)
+    d["drives"][1]["model"] = "explicit"
+    d["joints"][1]["damping"] = 2e-5
+    scene = parse_scene(d, file="direct.toml")
+    assert scene.drives[1].model == "explicit" and scene.joints[1].damping == 2e-5
+    _, hinges, _, _ = scene_definitions(scene)
+    assert [h.servo for h in hinges] == [True, False, True, True, True]  # j2's drive is an explicit torque
+    assert [h.drive_kd for h in hinges] == [0.0, 2e-5, 0.0, 0.0, 0.0]
+    assert hinges[1].drive_ke == hinges[0].drive_ke == 0.02  # the same stiffness either way
+
+    d["drives"][1]["model"] = "stiff"
+    _expect(d, "[[drives]] entry 2", "field 'model'", "compliant", "explicit", tmp_path=tmp_path)
+    d["drives"][1]["model"] = "explicit"
+    d["joints"][1]["damping"] = -1e-5
+    _expect(d, "[[joints]] 'j2'", "field 'damping'", tmp_path=tmp_path)

@@ -102,6 +102,23 @@ def test_hinge_spring_is_a_couple_k_times_target_minus_angle(theta, target, tilt
     assert np.all(f[:, 3:] == 0.0)  # a pure couple: no force
 
 
+@pytest.mark.parametrize("rate", [0.0, 2.0, -5.0])
+def test_hinge_damping_is_a_couple_minus_kd_times_the_hinge_rate(rate, device):
+    k, kd, theta, target = 0.02, 3e-5, 0.1, 0.25
+    world = pair(device, drive_ke=k, drive_kd=kd)
+    pose(world.state, theta)
+    qd = np.zeros((2, 6), dtype=np.float32)
+    qd[0, 2], qd[1, 2] = 0.5, 0.5 + rate  # the parent turns too: only the relative rate is damped
+    world.state.body_qd.assign(qd)
+    world.physics.hinge_target.assign([target])
+    f = hinge_wrench(world)
+    tau = k * (target - theta) - kd * rate
+    # the angle is read from float32 quaternions (~1e-7 rad): k times that, well under 1e-8 N m
+    np.testing.assert_allclose(f[1, :3], [0.0, 0.0, tau], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(f[0, :3], [0.0, 0.0, -tau], rtol=0, atol=1e-8)
+    assert np.all(f[:, 3:] == 0.0)  # a pure couple: no force
+
+
 @pytest.mark.parametrize("side", [1, -1])
 def test_soft_stop_pushes_back_and_never_pulls(side, device):
     ke, kd, limit = 0.05, 1e-3, 0.3
@@ -134,12 +151,15 @@ def test_check_step_refuses_stiff_explicit_hinges_and_names_them(device):
         dict(limit_ke=1.1 * k_max),
         dict(drive_ke=0.6 * k_max, limit_ke=0.6 * k_max),  # spring and stop add up
         dict(limit_ke=0.1 * k_max, limit_kd=1.1 * kd_max),
+        dict(drive_ke=0.1 * k_max, drive_kd=1.1 * kd_max),
+        dict(drive_kd=0.6 * kd_max, limit_ke=0.1 * k_max, limit_kd=0.6 * kd_max),  # drive and stop damping add up
     ):
         with pytest.raises(ValueError, match=r"hinge 'j'.*too stiff"):
             pair(device, **hinge).physics.check_step(DT)
     for hinge in (
         dict(drive_ke=0.9 * k_max),
         dict(drive_ke=0.45 * k_max, limit_ke=0.45 * k_max, limit_kd=0.9 * kd_max),
+        dict(drive_ke=0.9 * k_max, drive_kd=0.9 * kd_max),
         dict(drive_ke=1000.0 * k_max, servo=True),  # the servo is a compliant constraint: stable at any stiffness
     ):
         pair(device, **hinge).physics.check_step(DT)
@@ -191,6 +211,36 @@ def test_hinge_spring_in_water_converges_at_second_order(device):
     # noise (shifting the world by 1 mm) is ~1e-8 rad, far below these errors
     assert err[0] / err[1] > 3.0
     assert err[1] / err[2] > 3.0
+
+
+def _follow_moving_target(dt, device, servo, seconds=0.3):
+    """The hinge angle every 10 ms of a pair that follows a 4-Hz, 0.3-rad target through a PD drive in water."""
+    world = pair(device, water=Water(), drive_ke=0.02, drive_kd=5e-5, servo=servo)
+    angles, every = [], round(0.01 / dt)
+    for n in range(round(seconds / dt)):
+        # a target that moves smoothly (set at each step's start), so that no jump of it hides the order
+        world.physics.hinge_target.assign([0.3 * math.sin(2.0 * math.pi * 4.0 * n * dt)])
+        world.step(dt)
+        if (n + 1) % every == 0:
+            angles.append(world.hinge_angles()[0, 0])
+    return np.array(angles, dtype=np.float64)
+
+
+def test_explicit_pd_drive_converges_at_second_order_and_the_compliant_servo_does_not(device):
+    # the drive's stiffness rings at sqrt(k / I) = 222 rad/s (dt 2 ms: 0.44 rad a step); its damping is half of
+    # check_step's bound at 2 ms
+    dts = [2e-3, 1e-3, 5e-4]
+    for servo in (False, True):
+        ref = _follow_moving_target(dts[-1] / 8, device, servo)
+        err = [np.abs(_follow_moving_target(dt, device, servo) - ref).max() for dt in dts]
+        ratios = [err[0] / err[1], err[1] / err[2]]
+        # measured: explicit 6.1e-4, 1.6e-4, 4.3e-5 rad (ratios 3.8, 3.8); the compliant servo (backward Euler,
+        # whose numerical damping shrinks with the step) 2.1e-2, 1.1e-2, 5.3e-3 (1.9, 2.1): 35 times the error at
+        # the same step. 3 separates the two orders
+        if servo:
+            assert max(ratios) < 3.0, (err, ratios)
+        else:
+            assert min(ratios) > 3.0, (err, ratios)
 
 
 def test_an_assigned_twist_discards_the_history(device):

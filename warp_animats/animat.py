@@ -35,7 +35,7 @@ def scene_definitions(scene: Scene):
         for b, m in zip(scene.bodies, meshes)
     ]
     index = {b.name: i for i, b in enumerate(scene.bodies)}
-    driven = {d.joint for d in scene.drives}
+    compliant = {d.joint for d in scene.drives if d.model == "compliant"}
     hinges = [
         sim.HingeDef(
             j.name,
@@ -46,9 +46,10 @@ def scene_definitions(scene: Scene):
             limit_lower=math.radians(j.limits_deg[0]),
             limit_upper=math.radians(j.limits_deg[1]),
             drive_ke=j.stiffness,
+            drive_kd=j.damping,
             limit_ke=j.limit_stiffness,
             limit_kd=j.limit_damping,
-            servo=j.name in driven,
+            servo=j.name in compliant,
         )
         for j in scene.joints
     ]

@@ -123,6 +123,7 @@ class JointSpec:
         axis: Hinge axis at rest (world), normalised when built.
         limits_deg: (lower, upper) angle limits, degrees.
         stiffness: Torsional stiffness toward 0 (passive) or toward the drive target, N m/rad (0: free).
+        damping: Damping of the hinge's rotation, N m s/rad (``-damping dtheta/dt``; with a drive, a PD servo).
         limit_stiffness: Stiffness of soft end stops at the limits, N m/rad (0: hard limits).
         limit_damping: Damping of the soft end stops, N m s/rad.
     """
@@ -134,6 +135,7 @@ class JointSpec:
     axis: tuple
     limits_deg: tuple
     stiffness: float = 0.0
+    damping: float = 0.0
     limit_stiffness: float = 0.0
     limit_damping: float = 0.0
 
@@ -163,12 +165,26 @@ class MuscleSpec:
     rest_length_scale: float = 1.0
 
 
+DRIVE_MODELS = ("compliant", "explicit")
+
+
 @dataclass(frozen=True)
 class DriveSpec:
-    """A directly driven hinge: ``joint`` follows the target set by ``command`` (spanning its limits)."""
+    """A directly driven hinge: ``joint`` follows the target set by ``command`` (spanning its limits).
+
+    Attributes:
+        joint: The driven joint; its ``stiffness`` (and ``damping``) make the drive.
+        command: Network output that sets the target.
+        model: How the stiffness pulls toward the target. ``"explicit"``: a torque ``stiffness (target - theta)``
+            at the start of the step, like every other force (second order; the step must satisfy the explicit
+            bound, which building the model checks). ``"compliant"`` (the default, and the only model before
+            ``explicit`` existed, so older scene files keep their meaning): a compliant constraint in the hinge
+            solver, stable at any stiffness but first order, with a numerical damping that shrinks with the step.
+    """
 
     joint: str
     command: int
+    model: str = "compliant"
 
 
 @dataclass(frozen=True)
@@ -499,6 +515,7 @@ def parse_scene(data: dict, *, file: str = "<scene>") -> Scene:
             axis=r.vec("axis", nonzero=True),
             limits_deg=limits,
             stiffness=r.num("stiffness", 0.0, required=False, nonneg=True),
+            damping=r.num("damping", 0.0, required=False, nonneg=True),
             limit_stiffness=r.num("limit_stiffness", 0.0, required=False, nonneg=True),
             limit_damping=r.num("limit_damping", 0.0, required=False, nonneg=True),
         )
@@ -566,8 +583,9 @@ def parse_scene(data: dict, *, file: str = "<scene>") -> Scene:
         command = r.int("command", minimum=0)
         if command >= n_out:
             r.fail("command", f"{command} is not an output index (controller has {n_out} outputs: 0..{n_out - 1})")
+        model = r.str("model", "compliant", required=False, choices=DRIVE_MODELS)
         r.done()
-        drives.append(DriveSpec(joint=jname, command=command))
+        drives.append(DriveSpec(joint=jname, command=command, model=model))
 
     sensors, sensor_names = [], set()
     for i, entry in enumerate(_entries(file, data, "sensors", required=False)):

@@ -11,8 +11,9 @@ symplectic Euler); then the hinges projected Gauss-Seidel style per animat (``ke
 scheme of Mueller et al. 2020, with SHAKE's start-of-step lever arms) and the velocities updated by the projection's
 corrections. Second order where nothing impacts (``scripts/timestep_study.py``, the muscle fish's distance curve
 against a run at a quarter of the step: 13 %, 3.2 % and 0.77 % of the start distance at 2.5, 1.25 and 0.625 ms;
-the earlier first-order form: 7.1 % and 3.5 % at 2.5 and 1.25 ms); hard limit impacts and servo drives are first
-order. Explicit forces need ``dt sqrt(k / I) <= 1`` for each hinge spring (:meth:`PhysicsModel.check_step`). Tried
+the earlier first-order form: 7.1 % and 3.5 % at 2.5 and 1.25 ms); hard limit impacts and compliant servo drives
+are first order (``HingeDef.servo``; a drive through ``drive_ke`` and ``drive_kd`` as explicit torques is second
+order). Explicit forces need ``dt sqrt(k / I) <= 1`` for each hinge spring (:meth:`PhysicsModel.check_step`). Tried
 and rejected earlier: a linearly implicit drag per body (its 6 x 6 damping matrix; the error doubled, the damping of a
 plate is set by the whole chain's inertia) and Heun's predictor-corrector (-20 % error for 2x the cost).
 
@@ -108,10 +109,13 @@ class HingeDef:
             (a passive spring) unless a drive sets it. An explicit torque, like the muscles' forces (unless
             ``servo``): stable while ``dt sqrt(drive_ke / I) <= 1`` (``I``: the two bodies' reduced inertia about
             the hinge), which :meth:`PhysicsModel.check_step` enforces.
+        drive_kd: Damping of the hinge's relative rotation, N m s/rad: an explicit torque ``-drive_kd dtheta/dt``
+            (with ``drive_ke``, a PD servo toward the target); stable while ``drive_kd dt / I <= 0.5``.
         limit_ke: Stiffness of soft end stops beyond the limits, N m/rad; 0: hard limits (projected by the solver).
         limit_kd: Damping of the soft end stops, N m s/rad (only while in a stop; a stop never pulls).
         servo: Enforce ``drive_ke`` in the solver as a compliant constraint (XPBD, ``1 / drive_ke``) instead: stable
-            at any stiffness, first order. For driven hinges, whose targets jump at each control step.
+            at any stiffness, but backward Euler: first order, and its numerical damping (rate ~ ``omega^2 dt / 2``)
+            shrinks with the step. ``drive_kd`` stays an explicit torque.
     """
 
     name: str
@@ -122,6 +126,7 @@ class HingeDef:
     limit_lower: float = -math.pi
     limit_upper: float = math.pi
     drive_ke: float = 0.0
+    drive_kd: float = 0.0
     limit_ke: float = 0.0
     limit_kd: float = 0.0
     servo: bool = False
@@ -167,6 +172,7 @@ class PhysicsModel:
             hinges_per_copy], N m/rad.
         hinge_lambda: Scratch: accumulated servo multipliers of a step, float32 [copies * hinges_per_copy].
         hinge_target: Target angle (set by drives; 0 otherwise), float32 [copies * hinges_per_copy], rad.
+        hinge_damping: Explicit damping of the relative rotation, float32 [copies * hinges_per_copy], N m s/rad.
         hinge_limit_ke: Soft end-stop stiffness (0: hard limits), float32 [copies * hinges_per_copy], N m/rad.
         hinge_limit_kd: Soft end-stop damping, float32 [copies * hinges_per_copy], N m s/rad.
         hinge_inertia: Reduced inertia of each hinge's two bodies about its axis through their centres of mass, numpy
@@ -201,6 +207,7 @@ class PhysicsModel:
     hinge_servo_ke: wp.array
     hinge_lambda: wp.array
     hinge_target: wp.array
+    hinge_damping: wp.array
     hinge_limit_ke: wp.array
     hinge_limit_kd: wp.array
     hinge_inertia: np.ndarray
@@ -227,25 +234,27 @@ class PhysicsModel:
         return self.model.state()
 
     def check_step(self, dt: float) -> None:
-        """Raises ValueError if a hinge's explicit spring or end stop is too stiff for the step ``dt`` (s).
+        """Raises ValueError if a hinge's explicit spring, damping or end stop is too stiff for the step ``dt`` (s).
 
         The torques are explicit (symplectic Euler): stable for ``dt sqrt(k / I) < 2``; required here is ``<= 1``
-        (and ``limit_kd dt / I <= 0.5``) with ``I`` the reduced inertia of the hinge's two bodies about its axis,
-        which is smaller than the inertia the chain presents, so the bound errs on the safe side.
+        (and ``(drive_kd + limit_kd) dt / I <= 0.5``; the damping at the extrapolated twist is stable below 1) with
+        ``I`` the reduced inertia of the hinge's two bodies about its axis, which is smaller than the inertia the chain
+        presents, so the bound errs on the safe side.
         """
         nh = self.hinges_per_copy
         ke = self.hinge_stiffness.numpy()[:nh].astype(np.float64) + self.hinge_limit_ke.numpy()[:nh]
-        kd = self.hinge_limit_kd.numpy()[:nh].astype(np.float64)
+        kd = self.hinge_limit_kd.numpy()[:nh].astype(np.float64) + self.hinge_damping.numpy()[:nh]
         names = self.model.joint_name[1 : 1 + nh]
         for j in range(nh):
             inertia = self.hinge_inertia[j]
             if dt * math.sqrt(ke[j] / inertia) > 1.0 or kd[j] * dt / inertia > 0.5:
                 k_max = inertia / dt**2
                 raise ValueError(
-                    f"hinge '{names[j]}': stiffness {ke[j]:.4g} N m/rad (spring + end stop) and end-stop damping "
-                    f"{kd[j]:.4g} N m s/rad are too stiff for the time step {dt:g} s (its bodies' reduced inertia "
-                    f"about the hinge is {inertia:.3g} kg m^2): keep the stiffness <= {k_max:.4g} and the damping <= "
-                    f"{0.5 * inertia / dt:.4g}, or take a step <= {math.sqrt(inertia / max(ke[j], 1e-30)):.3g} s"
+                    f"hinge '{names[j]}': stiffness {ke[j]:.4g} N m/rad (spring + end stop) and damping "
+                    f"{kd[j]:.4g} N m s/rad (drive + end stop) are too stiff for the time step {dt:g} s (its bodies' "
+                    f"reduced inertia about the hinge is {inertia:.3g} kg m^2): keep the stiffness <= {k_max:.4g} and "
+                    f"the damping <= {0.5 * inertia / dt:.4g}, or take a step <= "
+                    f"{math.sqrt(inertia / max(ke[j], 1e-30)):.3g} s"
                 )
 
     def reset_history(self) -> None:
@@ -289,6 +298,7 @@ class PhysicsModel:
                     self.hinge_axis,
                     self.hinge_stiffness,
                     self.hinge_target,
+                    self.hinge_damping,
                     self.hinge_lower,
                     self.hinge_upper,
                     self.hinge_limit_ke,
@@ -418,6 +428,7 @@ def _one_copy_builder(bodies: list[BodyDef], hinges: list[HingeDef]):
             child_xform=xc,
             axis=wp.vec3(*axis),
             target_ke=h.drive_ke,
+            target_kd=h.drive_kd,
             limit_lower=h.limit_lower,
             limit_upper=h.limit_upper,
             armature=0.0,  # the default 1e-2 kg m^2 dwarfs a plate's inertia (~1e-5)
@@ -559,8 +570,9 @@ def build(
     servo_ke = np.tile([h.drive_ke if h.servo else 0.0 for h in hinges], copies).astype(np.float32)
     limit_ke = np.tile([h.limit_ke for h in hinges], copies).astype(np.float32)
     limit_kd = np.tile([h.limit_kd for h in hinges], copies).astype(np.float32)
+    damping = np.tile([h.drive_kd for h in hinges], copies).astype(np.float32)
     for h in hinges:
-        for field in ("drive_ke", "limit_ke", "limit_kd"):
+        for field in ("drive_ke", "drive_kd", "limit_ke", "limit_kd"):
             value = getattr(h, field)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"hinge '{h.name}': {field} must be a non-negative finite number, got {value!r}")
@@ -586,6 +598,7 @@ def build(
         hinge_servo_ke=wp.array(servo_ke, dtype=float, device=device),
         hinge_lambda=wp.zeros(nh_all, dtype=float, device=device),
         hinge_target=wp.zeros(nh_all, dtype=float, device=device),
+        hinge_damping=wp.array(damping, dtype=float, device=device),
         hinge_limit_ke=wp.array(limit_ke, dtype=float, device=device),
         hinge_limit_kd=wp.array(limit_kd, dtype=float, device=device),
         hinge_inertia=np.array([_reduced_inertia(bodies, props, h) for h in hinges]),
