@@ -3,6 +3,7 @@ explicit torques, the twist history behind the second-order forces (and when it 
 order it buys on a free plate in water and on a hinged pair."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -163,6 +164,17 @@ def test_check_step_refuses_stiff_explicit_hinges_and_names_them(device):
         dict(drive_ke=1000.0 * k_max, servo=True),  # the servo is a compliant constraint: stable at any stiffness
     ):
         pair(device, **hinge).physics.check_step(DT)
+
+    # the step it suggests is stable for spring and damping alike
+    for hinge in (
+        dict(drive_ke=2.0 * k_max),
+        dict(drive_kd=2.0 * kd_max),
+        dict(drive_ke=2 * k_max, drive_kd=3 * kd_max),
+    ):
+        with pytest.raises(ValueError) as err:
+            pair(device, **hinge).physics.check_step(DT)
+        suggested = float(re.search(r"take a step <= ([0-9.e+-]+) s", str(err.value)).group(1))
+        pair(device, **hinge).physics.check_step(suggested)  # printed rounded down
 
     world = pair(device, drive_ke=0.5 * k_max)
     world.step(DT)

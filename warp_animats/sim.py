@@ -249,12 +249,12 @@ class PhysicsModel:
             inertia = self.hinge_inertia[j]
             if dt * math.sqrt(ke[j] / inertia) > 1.0 or kd[j] * dt / inertia > 0.5:
                 k_max = inertia / dt**2
+                dt_max = min(math.sqrt(inertia / max(ke[j], 1e-30)), 0.5 * inertia / max(kd[j], 1e-30))
                 raise ValueError(
                     f"hinge '{names[j]}': stiffness {ke[j]:.4g} N m/rad (spring + end stop) and damping "
                     f"{kd[j]:.4g} N m s/rad (drive + end stop) are too stiff for the time step {dt:g} s (its bodies' "
                     f"reduced inertia about the hinge is {inertia:.3g} kg m^2): keep the stiffness <= {k_max:.4g} and "
-                    f"the damping <= {0.5 * inertia / dt:.4g}, or take a step <= "
-                    f"{math.sqrt(inertia / max(ke[j], 1e-30)):.3g} s"
+                    f"the damping <= {0.5 * inertia / dt:.4g}, or take a step <= {0.999 * dt_max:.4g} s"
                 )
 
     def reset_history(self) -> None:
