@@ -20,14 +20,20 @@ fish's distance curve under an open-loop wave: 3.5 % of the start distance off a
   the step;
 * velocity-dependent forces at the velocity of the last step, half a step old (``eval_force_velocity``).
 
-After: 3.2 % at 1.25 ms, 0.77 % at 0.625 ms, 13 % at 2.5 ms (ratio ~4 per halving). Hard limit impacts and servo
-drives remain first order.
+After: 3.2 % at 1.25 ms, 0.80 % at 0.625 ms, 13 % at 2.5 ms (ratio ~4 per halving). Compliant servo drives remain
+first order; explicit (PD) drives are second order, even with the joints driven into their hard limits.
 
-Poses are handled at the centre of mass: ``x = p + R com``. The linear velocity update adds the summed corrections
-(small vectors, kept apart) to the unconstrained step's velocity rather than differencing the positions before and
-after the step: in float32 a position difference carries the rounding of the absolute position (``eps |x|``)
-divided by ``dt``, which grew as the step shrank and made a fish's path depend on where in the world it swims
-(measured: final distance 1.22 m at the origin, 1.31 m 10 m away, dt 0.625 ms).
+Poses are handled at the centre of mass: ``x = p + R com``. The velocity update adds the summed corrections (small
+vectors, kept apart: ``body_dx`` and the rotation vectors ``body_dphi``) to the unconstrained step's twist rather
+than differencing the poses before and after the step. In float32 a difference of positions carries the rounding of
+the absolute position (``eps |x|``) divided by ``dt``, which grew as the step shrank and made a fish's path depend on
+where in the world it swims (measured: final distance 1.22 m at the origin, 1.31 m 10 m away, dt 0.625 ms). A
+difference of unit quaternions carries ``eps`` divided by ``dt / 2`` into the angular velocity, a bias that grew
+as the step shrank: a plate pair rolled by a torque and coasting in water ended 7.9e-3 (quaternion component) apart
+after 0.5 s at 1.25 ms and 78 us (now 2.2e-4; ``tests/test_timestep.py``), and the runs at a quarter of the step
+that the convergence figures compare with carried it (``scripts/timestep_study.py``, 10 s at 0.625 ms: the directly
+driven fish under the 0.5, 2.5-Hz wave 2.4 % before, 0.89 % after). The sum and the composed rotations differ by the
+cube of a correction's angle (``rotate_by`` is exact to that order).
 """
 
 import warp as wp
@@ -77,6 +83,7 @@ def solve_hinges(
     # outputs
     hinge_lambda: wp.array(dtype=float),
     body_dx: wp.array(dtype=wp.vec3),
+    body_dphi: wp.array(dtype=wp.vec3),
     body_inv_inertia_w: wp.array(dtype=wp.mat33),
     body_q: wp.array(dtype=wp.transform),
     body_qd: wp.array(dtype=wp.spatial_vector),
@@ -90,6 +97,7 @@ def solve_hinges(
     b0 = n * bodies_per_copy
     for k in range(bodies_per_copy):
         body_dx[b0 + k] = wp.vec3(0.0)
+        body_dphi[b0 + k] = wp.vec3(0.0)
         body_inv_inertia_w[b0 + k] = inv_inertia_world(
             wp.transform_get_rotation(body_q_prev[b0 + k]), body_inv_inertia[b0 + k]
         )
@@ -115,6 +123,8 @@ def solve_hinges(
             fc = wp.transform_get_rotation(hinge_X_c[j])
             dxp = wp.vec3(0.0)
             dxc = wp.vec3(0.0)
+            dphip = wp.vec3(0.0)
+            dphic = wp.vec3(0.0)
 
             # 1. hinge points coincide
             Pp = wp.transform_point(Xp, wp.transform_get_translation(hinge_X_p[j]))
@@ -139,6 +149,8 @@ def solve_hinges(
                     dxc = mc * imp
                     xp = xp + dxp
                     xc = xc + dxc
+                    dphip = dphip - Ip * wp.cross(rp, imp)
+                    dphic = dphic + Ic * wp.cross(rc, imp)
                     qp = rotate_by(qp, -(Ip * wp.cross(rp, imp)))
                     qc = rotate_by(qc, Ic * wp.cross(rc, imp))
 
@@ -154,6 +166,8 @@ def solve_hinges(
                 w = wp.dot(nrm, Ip * nrm) + wp.dot(nrm, Ic * nrm)
                 if w > 0.0:
                     lam = angle / w
+                    dphic = dphic + lam * (Ic * nrm)
+                    dphip = dphip - lam * (Ip * nrm)
                     qc = rotate_by(qc, lam * (Ic * nrm))
                     qp = rotate_by(qp, -lam * (Ip * nrm))
 
@@ -178,6 +192,8 @@ def solve_hinges(
                         hinge_lambda[j] = lam + dlam
                         corr = dlam
                 if corr != 0.0:
+                    dphic = dphic + corr * (Ic * ap)
+                    dphip = dphip - corr * (Ip * ap)
                     qc = rotate_by(qc, corr * (Ic * ap))
                     qp = rotate_by(qp, -corr * (Ip * ap))
 
@@ -185,18 +201,13 @@ def solve_hinges(
             body_q[bc] = wp.transform(xc - wp.quat_rotate(qc, cc), qc)
             body_dx[bp] = body_dx[bp] + dxp
             body_dx[bc] = body_dx[bc] + dxc
+            body_dphi[bp] = body_dphi[bp] + dphip
+            body_dphi[bc] = body_dphi[bc] + dphic
 
-    # XPBD velocity update. Linear: the unconstrained step's velocity plus the summed corrections over dt. Angular:
-    # from the change of orientation over the step (unit quaternions carry no position-dependent rounding, and
-    # the difference stays consistent with the composed, renormalised corrections of large limit impacts)
+    # XPBD velocity update: the unconstrained step's twist plus the summed corrections over dt, linear and angular
     for k in range(bodies_per_copy):
         b = b0 + k
-        q0 = wp.transform_get_rotation(body_q_prev[b])
-        q1 = wp.transform_get_rotation(body_q[b])
-        dq = q1 * wp.quat_inverse(q0)
-        omega = 2.0 / dt * wp.vec3(dq[0], dq[1], dq[2])
-        if dq[3] < 0.0:
-            omega = -omega
+        omega = wp.spatial_top(body_qd[b]) + body_dphi[b] / dt
         qd = wp.spatial_vector(omega, wp.spatial_bottom(body_qd[b]) + body_dx[b] / dt)
         body_qd[b] = qd
         body_qd_prev[b] = body_qd_start[b]  # the history eval_force_velocity extrapolates from

@@ -255,6 +255,24 @@ def test_explicit_pd_drive_converges_at_second_order_and_the_compliant_servo_doe
             assert min(ratios) > 3.0, (err, ratios)
 
 
+def _roll_and_coast(dt, device, seconds=0.5):
+    world = pair(device, water=Water())
+    add_ramped_wrench(world, dt, [[2e-5, 6e-6, 0, 0, 0, 0], [2e-5, -4e-6, 0, 0, 0, 0]])  # rolled about x, 0.1 s
+    world.simulate(seconds, dt)
+    return world.state.body_q.numpy()[0, 3:].astype(np.float64)
+
+
+def test_the_angular_velocity_does_not_carry_the_rounding_of_the_orientation(device):
+    # the pair rolls by ~43 deg and coasts; a step 16 times finer must land where the coarse one does. Measured:
+    # 2.2e-4 apart (quaternion components; float32 rounding and the coarse step's second-order error). With the
+    # angular velocity from the difference of the step's unit quaternions (eps / (dt / 2) a step, biased) they were
+    # 7.9e-3 apart, and 7e-2 after 1 s; 2e-3 lies between with margin on both sides
+    coarse = _roll_and_coast(1.25e-3, device)
+    fine = _roll_and_coast(1.25e-3 / 16, device)
+    assert abs(coarse[0]) > 0.3  # it did roll (x component 0.36)
+    assert np.abs(coarse - fine).max() < 2e-3
+
+
 def test_an_assigned_twist_discards_the_history(device):
     def make():
         stop = dict(limit_lower=-0.01, limit_upper=0.01, limit_ke=0.01, limit_kd=5e-5)

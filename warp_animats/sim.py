@@ -6,16 +6,17 @@ conventions below.
 
 Time step: the forces (water, muscles, explicit hinge springs and soft end stops) at the start of the step, with
 velocity-dependent ones at the mid-step twist extrapolated to the start (:meth:`PhysicsModel.record_force_velocity`);
-warp.sim's unconstrained rigid-body step (``Integrator.integrate_bodies``: forces, gravity, gyroscopic term,
-symplectic Euler); then the hinges projected Gauss-Seidel style per animat (``kernels/articulation.py``, the XPBD
-scheme of Mueller et al. 2020, with SHAKE's start-of-step lever arms) and the velocities updated by the projection's
-corrections. Second order where nothing impacts (``scripts/timestep_study.py``, the muscle fish's distance curve
-against a run at a quarter of the step: 13 %, 3.2 % and 0.77 % of the start distance at 2.5, 1.25 and 0.625 ms;
-the earlier first-order form: 7.1 % and 3.5 % at 2.5 and 1.25 ms); hard limit impacts and compliant servo drives
-are first order (``HingeDef.servo``; a drive through ``drive_ke`` and ``drive_kd`` as explicit torques is second
-order). Explicit forces need ``dt sqrt(k / I) <= 1`` for each hinge spring (:meth:`PhysicsModel.check_step`). Tried
-and rejected earlier: a linearly implicit drag per body (its 6 x 6 damping matrix; the error doubled, the damping of a
-plate is set by the whole chain's inertia) and Heun's predictor-corrector (-20 % error for 2x the cost).
+warp.sim's unconstrained rigid-body step (``Integrator.integrate_bodies``: forces, gravity, gyroscopic term, symplectic
+Euler); then the hinges projected Gauss-Seidel style per animat (``kernels/articulation.py``, the XPBD scheme of Mueller
+et al. 2020, with SHAKE's start-of-step lever arms) and the velocities updated by the projection's corrections. Second
+order where nothing impacts (``scripts/timestep_study.py``, the muscle fish's distance curve against a run at a quarter
+of the step: 13 %, 3.2 % and 0.80 % of the start distance at 2.5, 1.25 and 0.625 ms; the earlier first-order form: 7.1 %
+and 3.5 % at 2.5 and 1.25 ms); compliant servo drives are first order (``HingeDef.servo``; a drive through ``drive_ke``
+and ``drive_kd`` as explicit torques is second order: the directly driven fish 6.8 %, 1.8 % and 0.45 % under a wave that
+drives its joints into their hard limits). Explicit forces need ``dt sqrt(k / I) <= 1`` for each hinge spring
+(:meth:`PhysicsModel.check_step`). Tried and rejected earlier: a linearly implicit drag per body (its 6 x 6 damping
+matrix; the error doubled, the damping of a plate is set by the whole chain's inertia) and Heun's predictor-corrector
+(-20 % error for 2x the cost).
 
 Why not one of warp.sim's integrators:
 
@@ -182,6 +183,8 @@ class PhysicsModel:
         body_qd_prev: Scratch: the twist the last step started from, spatial_vector [body_count].
         body_qd_last: Scratch: the twist the last step wrote, spatial_vector [body_count].
         body_dx: Scratch: summed position corrections of the centre of mass in a step, vec3 [body_count], m.
+        body_dphi: Scratch: summed rotation corrections in a step (rotation vectors, world frame), vec3
+            [body_count], rad.
         body_inv_inertia_w: Scratch: inverse inertia in world frame at the start of the projection, mat33
             [body_count], 1/(kg m^2).
         hinge_limit_lower: Host copy of the lower limits, numpy [copies * hinges_per_copy], rad.
@@ -215,6 +218,7 @@ class PhysicsModel:
     body_qd_prev: wp.array
     body_qd_last: wp.array
     body_dx: wp.array
+    body_dphi: wp.array
     body_inv_inertia_w: wp.array
     hinge_limit_lower: np.ndarray
     hinge_limit_upper: np.ndarray
@@ -380,6 +384,7 @@ class PhysicsModel:
                 outputs=[
                     self.hinge_lambda,
                     self.body_dx,
+                    self.body_dphi,
                     self.body_inv_inertia_w,
                     state_out.body_q,
                     state_out.body_qd,
@@ -606,6 +611,7 @@ def build(
         body_qd_prev=wp.zeros(model.body_count, dtype=wp.spatial_vector, device=device),
         body_qd_last=wp.zeros(model.body_count, dtype=wp.spatial_vector, device=device),
         body_dx=wp.zeros(model.body_count, dtype=wp.vec3, device=device),
+        body_dphi=wp.zeros(model.body_count, dtype=wp.vec3, device=device),
         body_inv_inertia_w=wp.zeros(model.body_count, dtype=wp.mat33, device=device),
         hinge_limit_lower=lower,
         hinge_limit_upper=upper,
