@@ -22,6 +22,7 @@ import itertools
 import json
 import math
 import os
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -219,8 +220,19 @@ def resolve_settings(args) -> dict:
     else:
         docs = default_docs if default_docs is not None else out / "report"
     markdown = args.markdown if str(args.markdown) not in ("", ".") else None
+    given = {  # options that change what runs or where it goes, as given, for the command a report prints
+        "generations": args.generations,
+        "episode_seconds": args.episode_seconds,
+        "seeds": None if list(args.seeds) == [0, 1, 2, 3, 4] else [int(s) for s in args.seeds],
+        "out": None if args.out is None else shown_path(Path(args.out)),
+        "docs": None if args.docs is None else shown_path(Path(args.docs)),
+        "markdown": None
+        if Path(args.markdown) == ROOT / "EXPERIMENTS.md"
+        else ("" if str(args.markdown) in ("", ".") else shown_path(Path(args.markdown))),
+    }
     return {
         "scale": scale,
+        "given": given,
         "heading_jitter_deg": jitter,
         "scene_step": bool(args.scene_step),
         "muscle_genes": genes,
@@ -255,6 +267,16 @@ def command_line(settings) -> str:
         parts.append(f"--evolve-muscle {name} {low:g} {high:g}")
     if settings["experiments"] != list(EXPERIMENTS):
         parts.append("--experiments " + " ".join(settings["experiments"]))
+    given = settings.get("given", {})
+    if given.get("generations") is not None:
+        parts.append(f"--generations {given['generations']}")
+    if given.get("episode_seconds") is not None:
+        parts.append(f"--episode-seconds {given['episode_seconds']:g}")
+    if given.get("seeds") is not None:
+        parts.append("--seeds " + " ".join(str(k) for k in given["seeds"]))
+    for option in ("out", "docs", "markdown"):
+        if given.get(option) is not None:
+            parts.append(f"--{option} {shlex.quote(given[option])}")
     return " ".join(parts)
 
 

@@ -248,3 +248,47 @@ def test_step_multiple_coarsens_the_step_and_keeps_the_control_period():
         scene_for_run(scene, dataclasses.replace(cfg, step_multiple=3))
     with pytest.raises(ValueError, match=r"RunConfig\.step_multiple must be a positive integer"):
         dataclasses.replace(cfg, step_multiple=0)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        [],
+        ["--scene-step", "--heading-jitter", "30"],
+        [
+            "--experiments",
+            "frog",
+            "--generations",
+            "45",
+            "--evolve-muscle",
+            "stiffness",
+            "0",
+            "100",
+            "--docs",
+            "docs/experiments/muscles-45gen",
+            "--markdown",
+            "",
+        ],
+        ["--seeds", "2", "5", "--episode-seconds", "4", "--out", "runs/some where", "--experiments", "muscle_fish"],
+    ],
+)
+def test_the_command_a_reproduction_report_prints_resolves_to_its_settings(argv):
+    # the report says which command made it; that command must make the same report (it once left out
+    # --generations, --out and --docs)
+    import importlib.util
+    import shlex
+
+    spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
+    reproduce = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(reproduce)
+
+    def settings_of(args):
+        return reproduce.resolve_settings(reproduce.build_parser().parse_args(args))
+
+    first = settings_of(argv)
+    line = reproduce.command_line(first)
+    if "--markdown" in argv:
+        assert "--markdown ''" in line  # no report section: printed as given, not as the path '.'
+    command = shlex.split(line)
+    assert command[:2] == ["python", "scripts/reproduce.py"]
+    assert settings_of(command[2:]) == first
