@@ -149,10 +149,12 @@ def solve_hinges(
                     dxc = mc * imp
                     xp = xp + dxp
                     xc = xc + dxc
-                    dphip = dphip - Ip * wp.cross(rp, imp)
-                    dphic = dphic + Ic * wp.cross(rc, imp)
-                    qp = rotate_by(qp, -(Ip * wp.cross(rp, imp)))
-                    qc = rotate_by(qc, Ic * wp.cross(rc, imp))
+                    turn_p = -(Ip * wp.cross(rp, imp))
+                    turn_c = Ic * wp.cross(rc, imp)
+                    dphip = dphip + turn_p
+                    dphic = dphic + turn_c
+                    qp = rotate_by(qp, turn_p)
+                    qc = rotate_by(qc, turn_c)
 
             # 2. hinge axes aligned: turn the child's axis onto the parent's
             axis = hinge_axis[j]
@@ -166,10 +168,12 @@ def solve_hinges(
                 w = wp.dot(nrm, Ip * nrm) + wp.dot(nrm, Ic * nrm)
                 if w > 0.0:
                     lam = angle / w
-                    dphic = dphic + lam * (Ic * nrm)
-                    dphip = dphip - lam * (Ip * nrm)
-                    qc = rotate_by(qc, lam * (Ic * nrm))
-                    qp = rotate_by(qp, -lam * (Ip * nrm))
+                    turn_c = lam * (Ic * nrm)
+                    turn_p = -lam * (Ip * nrm)
+                    dphic = dphic + turn_c
+                    dphip = dphip + turn_p
+                    qc = rotate_by(qc, turn_c)
+                    qp = rotate_by(qp, turn_p)
 
             # 3. hard limits (soft ones are torques, see the module docstring), about the axis at the step's start
             ap = wp.quat_rotate(wp.transform_get_rotation(body_q_prev[bp]) * fp, axis)
@@ -192,10 +196,12 @@ def solve_hinges(
                         hinge_lambda[j] = lam + dlam
                         corr = dlam
                 if corr != 0.0:
-                    dphic = dphic + corr * (Ic * ap)
-                    dphip = dphip - corr * (Ip * ap)
-                    qc = rotate_by(qc, corr * (Ic * ap))
-                    qp = rotate_by(qp, -corr * (Ip * ap))
+                    turn_c = corr * (Ic * ap)
+                    turn_p = -corr * (Ip * ap)
+                    dphic = dphic + turn_c
+                    dphip = dphip + turn_p
+                    qc = rotate_by(qc, turn_c)
+                    qp = rotate_by(qp, turn_p)
 
             body_q[bp] = wp.transform(xp - wp.quat_rotate(qp, cp), qp)
             body_q[bc] = wp.transform(xc - wp.quat_rotate(qc, cc), qc)
