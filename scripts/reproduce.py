@@ -316,7 +316,7 @@ _FREE_FIELDS = ("device", "workers", "usd")
 
 def ensure_run(folder: Path, cfg, *, progress: bool) -> tuple[str, float]:
     """Runs, resumes or skips the run in ``folder``; returns what was done and the seconds it took."""
-    from warp_animats.run import Run, prepare_folder, read_config
+    from warp_animats.run import Run, RunError, prepare_folder, read_config
 
     if (folder / "summary.json").is_file():
         return "done", 0.0
@@ -331,7 +331,10 @@ def ensure_run(folder: Path, cfg, *, progress: bool) -> tuple[str, float]:
     else:
         prepare_folder(cfg, folder)
         action = "ran"
-    run = Run(folder, progress=progress)
+    try:
+        run = Run(folder, progress=progress)
+    except RunError as e:
+        raise SystemExit(f"reproduce.py: error: {e}") from None
     run.evolve()
     run.finish(usd=False)
     return action, time.perf_counter() - t0
@@ -541,6 +544,34 @@ def stroke_baseline(scene, settings) -> tuple[dict, dict]:
     return info, recordings
 
 
+def code_versions() -> dict:
+    """The versions of the code that simulates: part of every cache key, so that a cache written by other physics
+    is recomputed rather than reused."""
+    import warp as wp
+
+    import warp_animats
+
+    return {"warp_animats": warp_animats.__version__, "warp": wp.__version__}
+
+
+def baseline_key(experiment: str, scene, settings) -> dict:
+    """What the baselines of ``experiment`` depend on; a cached entry with another key is recomputed."""
+    key = {
+        "format": 3,  # 3: the second-order time step (explicit hinge springs, SHAKE lever arms)
+        "code": code_versions(),
+        "scene": scene.name,
+        "episode_seconds": scene.simulation.episode_seconds,
+        "dt": scene.simulation.dt,
+        "substeps": scene.simulation.substeps,
+        "device": settings["device"],
+        "random": [RANDOM_NETWORKS, RANDOM_SEED],
+        "wave": [WAVE_GRID, WAVE_REFINE_STEP] if experiment in FISH else None,
+    }
+    if experiment == "frog":
+        key["stroke"] = [STROKE_GRID, STROKE_DEEP_RANGE]
+    return json.loads(json.dumps(key))
+
+
 def baselines(settings, geometries: dict) -> dict:
     """Baselines per experiment with their measures.
 
@@ -554,29 +585,14 @@ def baselines(settings, geometries: dict) -> dict:
     out = {}
     for experiment in settings["experiments"]:
         scene = experiment_scene(experiment, settings)
-        key = {
-            "format": 3,  # 3: the second-order time step (explicit hinge springs, SHAKE lever arms)
-            "scene": scene.name,
-            "episode_seconds": scene.simulation.episode_seconds,
-            "dt": scene.simulation.dt,
-            "substeps": scene.simulation.substeps,
-            "device": settings["device"],
-            "random": [RANDOM_NETWORKS, RANDOM_SEED],
-            "wave": [WAVE_GRID, WAVE_REFINE_STEP] if experiment in FISH else None,
-        }
-        if experiment == "frog":
-            key["stroke"] = [STROKE_GRID, STROKE_DEEP_RANGE]
+        key = baseline_key(experiment, scene, settings)
         path = folder / f"{experiment}.json"
         files = {k: folder / f"{experiment}_{k}.npz" for k in ("random", "wave", "stroke", "stroke_deep")}
         cached = json.loads(path.read_text()) if path.is_file() else None
         # entries written before the stroke baseline do not list their recordings
         wanted = ("random", "wave") if experiment in FISH else ("random",)
         wanted = cached.get("recordings", wanted) if cached is not None else wanted
-        if (
-            cached is not None
-            and cached.get("key") == json.loads(json.dumps(key))
-            and all(files[k].is_file() for k in wanted)
-        ):
+        if cached is not None and cached.get("key") == key and all(files[k].is_file() for k in wanted):
             entry = cached
             recordings = {k: Recording.load(files[k]) for k in wanted}
         else:
@@ -1646,6 +1662,7 @@ def timestep_transfer(settings, *, factors=(1, 2, 4), offsets=LIGHT_OFFSETS) -> 
             cache = folder / "timestep_transfer.json"
             key = {
                 "best_sha256": hashlib.sha256((folder / "best.npz").read_bytes()).hexdigest(),
+                "code": code_versions(),
                 "factors": list(factors),
                 "offsets": list(offsets),
             }

@@ -182,6 +182,19 @@ def test_resume_of_a_corrupted_checkpoint(tmp_path):
     assert (out / "log.csv").read_text() == log_before  # nothing already computed is lost
 
 
+def test_resume_of_a_run_begun_by_another_version(tmp_path):
+    out = tmp_path / "run"
+    assert run_script("--generations", "1", "--out", str(out), "--no-usd", "--quiet", *SMALL).returncode == 0
+    config = json.loads((out / "config.json").read_text())
+    config["versions"]["warp_animats"] = "0.0.1"
+    (out / "config.json").write_text(json.dumps(config))
+    log_before = (out / "log.csv").read_text()
+    res = run_script("--resume", str(out))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "begun by warp_animats 0.0.1" in res.stderr and "Install warp_animats 0.0.1" in res.stderr
+    assert (out / "log.csv").read_text() == log_before
+
+
 def test_help_explains_every_option():
     res = run_script("--help")
     assert res.returncode == 0
@@ -250,6 +263,15 @@ def test_step_multiple_coarsens_the_step_and_keeps_the_control_period():
         dataclasses.replace(cfg, step_multiple=0)
 
 
+def load_reproduce():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
+    reproduce = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(reproduce)
+    return reproduce
+
+
 @pytest.mark.parametrize(
     "argv",
     [
@@ -275,12 +297,9 @@ def test_step_multiple_coarsens_the_step_and_keeps_the_control_period():
 def test_the_command_a_reproduction_report_prints_resolves_to_its_settings(argv):
     # the report says which command made it; that command must make the same report (it once left out
     # --generations, --out and --docs)
-    import importlib.util
     import shlex
 
-    spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
-    reproduce = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(reproduce)
+    reproduce = load_reproduce()
 
     def settings_of(args):
         return reproduce.resolve_settings(reproduce.build_parser().parse_args(args))
@@ -292,3 +311,17 @@ def test_the_command_a_reproduction_report_prints_resolves_to_its_settings(argv)
     command = shlex.split(line)
     assert command[:2] == ["python", "scripts/reproduce.py"]
     assert settings_of(command[2:]) == first
+
+
+def test_reproduction_caches_are_keyed_by_the_code_version(monkeypatch):
+    # baselines cached by 0.1.0 were once reused by 0.2.0 in the same folder: a cache of other physics must miss
+    import warp_animats
+    from warp_animats.scene import load_scene
+
+    reproduce = load_reproduce()
+    settings = reproduce.resolve_settings(reproduce.build_parser().parse_args(["--experiments", "muscle_fish"]))
+    scene = load_scene("plate_fish")
+    key = reproduce.baseline_key("muscle_fish", scene, settings)
+    assert key["code"]["warp_animats"] == warp_animats.__version__
+    monkeypatch.setattr(warp_animats, "__version__", "0.0.1")
+    assert reproduce.baseline_key("muscle_fish", scene, settings) != key

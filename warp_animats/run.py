@@ -294,6 +294,23 @@ def read_config(folder: Path) -> RunConfig:
         raise RunError(f"{path} is corrupted ({type(e).__name__}: {e})") from None
 
 
+def check_resumable(folder: Path) -> None:
+    """Refuses to resume a run begun by another version of warp_animats.
+
+    A resume continues the run bit for bit only with the physics that began it; another version would make a run that
+    neither version can reproduce.
+    """
+    try:
+        began = json.loads((folder / "config.json").read_text())["versions"]["warp_animats"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return  # read_config has already accepted the folder; a config without versions predates their recording
+    if began != __version__:
+        raise RunError(
+            f"--resume {folder}: the run was begun by warp_animats {began} and this is {__version__}; a resume with "
+            f"other code would not reproduce either. Install warp_animats {began} to resume it, or start a new run."
+        )
+
+
 class Run:
     """Runs (or resumes) the evolution in a results folder.
 
@@ -310,6 +327,7 @@ class Run:
         self.genes = self.cfg.genes
         self.progress = progress
         if (self.folder / CHECKPOINT).exists():
+            check_resumable(self.folder)
             self.state, self.rows, self.totals = load_checkpoint(self.folder)
             write_log(self.folder, self.rows)  # drops rows a killed run wrote after its last checkpoint
         else:
