@@ -100,7 +100,7 @@ MARK_END = "<!-- END reproduce.py {scale} -->"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from warp_animats.cli import add_evolve_muscle_option, jitter_degrees
+    from warp_animats.cli import add_evolve_muscle_option, jitter_degrees, positive_int
 
     p = argparse.ArgumentParser(
         prog="reproduce.py",
@@ -145,9 +145,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--generations",
-        type=int,
+        type=positive_int,
         default=None,
         help="override every experiment's generations (a quick check, not the reproduction; scale 'custom')",
+    )
+    p.add_argument(
+        "--subpop-size",
+        type=positive_int,
+        default=None,
+        help="override every experiment's neurons per subpopulation (each generation evaluates trials x this many "
+        "networks; scale 'custom')",
     )
     p.add_argument("--episode-seconds", type=float, default=None, help="override the episode length (scale 'custom')")
     p.add_argument(
@@ -181,11 +188,13 @@ def resolve_settings(args) -> dict:
     budget = PAPER_BUDGET if args.paper_scale else CPU_BUDGET
     scale = "paper" if args.paper_scale else "cpu"
     budget = {k: dict(v) for k, v in budget.items()}
-    if args.generations is not None or args.episode_seconds is not None:
+    if args.generations is not None or args.subpop_size is not None or args.episode_seconds is not None:
         scale = "custom"
         for v in budget.values():
             if args.generations is not None:
                 v["generations"] = int(args.generations)
+            if args.subpop_size is not None:
+                v["subpop_size"] = int(args.subpop_size)
             if args.episode_seconds is not None:
                 v["episode_seconds"] = float(args.episode_seconds)
     if args.scene_step:
@@ -222,6 +231,7 @@ def resolve_settings(args) -> dict:
     markdown = args.markdown if str(args.markdown) not in ("", ".") else None
     given = {  # options that change what runs or where it goes, as given, for the command a report prints
         "generations": args.generations,
+        "subpop_size": args.subpop_size,
         "episode_seconds": args.episode_seconds,
         "seeds": None if list(args.seeds) == [0, 1, 2, 3, 4] else [int(s) for s in args.seeds],
         "out": None if args.out is None else shown_path(Path(args.out)),
@@ -270,6 +280,8 @@ def command_line(settings) -> str:
     given = settings.get("given", {})
     if given.get("generations") is not None:
         parts.append(f"--generations {given['generations']}")
+    if given.get("subpop_size") is not None:
+        parts.append(f"--subpop-size {given['subpop_size']}")
     if given.get("episode_seconds") is not None:
         parts.append(f"--episode-seconds {given['episode_seconds']:g}")
     if given.get("seeds") is not None:

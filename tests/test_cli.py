@@ -282,6 +282,8 @@ def load_reproduce():
             "frog",
             "--generations",
             "45",
+            "--subpop-size",
+            "30",
             "--evolve-muscle",
             "stiffness",
             "0",

@@ -13,7 +13,7 @@ from .muscle_genes import MuscleGenes
 from .scene import SceneError, available_scenes, load_scene
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
@@ -95,22 +95,22 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"scene name from scenes/ ({', '.join(available_scenes())}) or a path to a scene .toml "
         "(default: plate_fish)",
     )
-    p.add_argument("--generations", type=_positive_int, help="generations to evolve (default: the scene's)")
-    p.add_argument("--subpop-size", type=_positive_int, help="neurons per subpopulation (default: the scene's)")
+    p.add_argument("--generations", type=positive_int, help="generations to evolve (default: the scene's)")
+    p.add_argument("--subpop-size", type=positive_int, help="neurons per subpopulation (default: the scene's)")
     p.add_argument(
-        "--trials", type=_positive_int, help="networks each neuron takes part in per generation (default: the scene's)"
+        "--trials", type=positive_int, help="networks each neuron takes part in per generation (default: the scene's)"
     )
-    p.add_argument("--hidden", type=_positive_int, help="hidden units, one subpopulation each (default: the scene's)")
+    p.add_argument("--hidden", type=positive_int, help="hidden units, one subpopulation each (default: the scene's)")
     p.add_argument(
         "--stagnation",
-        type=_positive_int,
+        type=positive_int,
         help="generations without improvement before delta coding (default: the scene's)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the evolution (default: 0)")
     p.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda:0 (default: CUDA if present)")
     p.add_argument(
         "--workers",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         help="evaluation processes on the CPU (default: 2 on a CPU with 2+ cores, 1 on CUDA)",
     )
@@ -146,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_evolve_muscle_option(p)
     p.add_argument(
         "--step-multiple",
-        type=_positive_int,
+        type=positive_int,
         default=1,
         help="physics step = the scene's dt times this (its substeps divided by it, the control period kept): a "
         "coarser, cheaper step (default: 1, the scene's step)",
