@@ -11,7 +11,9 @@ Muscle kinds:
   pair's command ``z = 2 s - 1`` in (-1, 1) comes from the network output ``s`` in (0, 1). A spring pushes when
   compressed (``F < 0``), as the paper's Hookean spring does.
 * ``MUSCLE_VISCOELASTIC`` (eqs 8-10): ``F = u - k u x - b u dx/dt`` with ``u = U z`` and ``z = s`` in [0, 1]. A
-  muscle pulls and never pushes: ``F`` is clamped at 0.
+  muscle pulls and never pushes: ``F`` is clamped at 0. With a tension limit ``c > 0`` it is also clamped at
+  ``c u`` (eq. 8's stiffness and damping terms grow without bound in a stretched or lengthening muscle; a real
+  muscle's force saturates); ``c = 0`` is eq. 8 as written.
 """
 
 import warp as wp
@@ -48,6 +50,7 @@ def muscle_tension(
     sigma: float,
     side: float,
     max_force: float,
+    tension_limit: float,
     s: float,
 ):
     """Tension (N, positive pulls) of one muscle of current ``length`` and lengthening rate ``velocity``."""
@@ -61,6 +64,8 @@ def muscle_tension(
         u = max_force * wp.clamp(s, 0.0, 1.0)
         x = rest_length - length
         tension = wp.max(u - stiffness * u * x + damping * u * velocity, 0.0)
+        if tension_limit > 0.0:
+            tension = wp.min(tension, tension_limit * u)
     return tension
 
 
@@ -80,6 +85,7 @@ def eval_muscles(
     muscle_sigma: wp.array(dtype=float),
     muscle_side: wp.array(dtype=float),
     muscle_max_force: wp.array(dtype=float),
+    muscle_tension_limit: wp.array(dtype=float),
     muscle_command_index: wp.array(dtype=wp.int32),
     command: wp.array(dtype=float),
     # outputs
@@ -116,6 +122,7 @@ def eval_muscles(
         muscle_sigma[tid],
         muscle_side[tid],
         muscle_max_force[tid],
+        muscle_tension_limit[tid],
         command[muscle_command_index[tid]],
     )
     muscle_length[tid] = length

@@ -105,6 +105,8 @@ def _numpy_muscle_wrenches(world, muscle, command):
     else:
         u = muscle.max_force * command
         tension = max(u - muscle.stiffness * u * (rest - length) + muscle.damping * u * rate, 0.0)
+        if muscle.tension_limit is not None:
+            tension = min(tension, muscle.tension_limit * u)
     out = np.zeros((q.shape[0], 6))
     for i, s in enumerate(seg):
         f = tension * s / np.linalg.norm(s)
@@ -147,12 +149,14 @@ def test_viscoelastic_muscle_with_via_point_matches_numpy(device, rng):
         damping=0.2,
         rest_length=0.09,
         max_force=2.0,
+        tension_limit=1.1,  # reached in some of the random poses, not in others
     )
     s2 = spring(
         "pair", (-0.02, -0.008, 0.0), (0.0, -0.008, 0.0), bodies=(0, 2), sigma=0.5, side=-1, rest=0.08, command=1
     )
     world = World(bodies, hinges, muscles=[m, s2], command_count=2, device=device)
-    for _ in range(3):
+    capped = []
+    for _ in range(4):
         _random_motion(world, rng)
         cmd = rng.uniform(0.05, 0.95, 2)
         world.set_commands(cmd)
@@ -166,6 +170,8 @@ def test_viscoelastic_muscle_with_via_point_matches_numpy(device, rng):
             expected += w
         # float32 geometry: rtol 1e-5 of the largest entry
         np.testing.assert_allclose(f, expected, rtol=1e-4, atol=1e-5 * np.abs(expected).max())
+        capped.append(world.muscles.muscle_force.numpy()[0] == pytest.approx(1.1 * m.max_force * cmd[0], rel=1e-6))
+    assert any(capped) and not all(capped)
 
 
 def test_viscoelastic_muscle_is_silent_at_zero_and_pulls_more_with_z(device):
@@ -196,6 +202,40 @@ def test_viscoelastic_muscle_is_silent_at_zero_and_pulls_more_with_z(device):
     world.set_commands([1.0])
     assert np.all(wrench(world) == 0.0)
     assert world.muscles.muscle_force.numpy()[0] == 0.0
+
+
+def test_tension_limit_caps_a_stretched_muscle_at_a_multiple_of_its_contracting_force(device):
+    bodies, hinges = _chain3()
+    path = (Attachment(0, (0.0, 0.008, 0.0)), Attachment(2, (0.0, 0.008, 0.0)))  # 0.1 m long at rest
+    free = MuscleDef("free", "viscoelastic", path, 0, stiffness=50.0, damping=0.0, rest_length=0.05, max_force=1.0)
+    capped = MuscleDef(
+        "capped", "viscoelastic", path, 0, stiffness=50.0, damping=0.0, rest_length=0.05, max_force=1.0,
+        tension_limit=1.5,
+    )  # fmt: skip
+    loose = MuscleDef(  # at its natural length: F = u, under the limit
+        "loose", "viscoelastic", path, 0, stiffness=50.0, damping=0.0, rest_length=0.1, max_force=1.0,
+        tension_limit=1.5,
+    )  # fmt: skip
+    world = World(bodies, hinges, muscles=[free, capped, loose], command_count=1, device=device)
+    for s in (0.0, 0.4, 1.0):
+        world.set_commands([s])
+        wrench(world)
+        force = world.muscles.muscle_force.numpy()
+        # eq. 8 stretched by 0.05 m: u (1 + 50 * 0.05) = 3.5 u; float32 lengths: rel 1e-5
+        assert force[0] == pytest.approx(3.5 * s, rel=1e-5, abs=1e-7)
+        assert force[1] == pytest.approx(1.5 * s, rel=1e-6, abs=1e-7)
+        assert force[2] == pytest.approx(s, rel=1e-5, abs=1e-7)
+
+
+def test_tension_limit_is_checked():
+    bodies, hinges = _chain3()
+    path = (Attachment(0, (0.0, 0.0, 0.0)), Attachment(2, (0.0, 0.0, 0.0)))
+    low = MuscleDef("m", "viscoelastic", path, 0, stiffness=1.0, damping=0.0, max_force=1.0, tension_limit=0.5)
+    with pytest.raises(ValueError, match="muscle 'm': tension_limit must be a finite number >= 1"):
+        World(bodies, hinges, muscles=[low], command_count=1, device="cpu")
+    pair = MuscleDef("m", "spring", path, 0, stiffness=1.0, damping=0.0, tension_limit=2.0)
+    with pytest.raises(ValueError, match="muscle 'm': tension_limit applies to viscoelastic muscles only"):
+        World(bodies, hinges, muscles=[pair], command_count=1, device="cpu")
 
 
 def _pair_hinge(sigma=0.5, k=20.0, d=0.01):

@@ -378,3 +378,19 @@ def test_drive_model_and_joint_damping_are_read_checked_and_built(tmp_path):
     d["drives"][1]["model"] = "explicit"
     d["joints"][1]["damping"] = -1e-5
     _expect(d, "[[joints]] 'j2'", "field 'damping'", tmp_path=tmp_path)
+
+
+def test_muscle_tension_limit_is_read_checked_and_built(fish_data, tmp_path):
+    from warp_animats.scene import scene_path
+
+    frog = tomllib.loads(scene_path("frog").read_text())
+    frog["muscles"][0]["tension_limit"] = 1.8
+    scene = parse_scene(frog, file=str(tmp_path / "frog.toml"))
+    assert scene.muscles[0].tension_limit == 1.8 and scene.muscles[1].tension_limit is None
+    arrays = Animat(scene, device="cpu").world.muscles
+    # 0: no limit on the device
+    np.testing.assert_array_equal(arrays.muscle_tension_limit.numpy()[:2], np.float32([1.8, 0.0]))
+    frog["muscles"][0]["tension_limit"] = 0.9
+    _expect(frog, "[[muscles]] 'hip_flexor_l'", "field 'tension_limit'", ">= 1.0", tmp_path=tmp_path)
+    fish_data["muscles"][0]["tension_limit"] = 2.0
+    _expect(fish_data, "'pair_a_act'", "field 'tension_limit'", "viscoelastic muscles only", tmp_path=tmp_path)

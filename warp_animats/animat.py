@@ -66,6 +66,7 @@ def scene_definitions(scene: Scene):
             side=m.side,
             max_force=m.max_force,
             rest_length_scale=m.rest_length_scale,
+            tension_limit=m.tension_limit,
         )
         for m in scene.muscles
     ]

@@ -55,6 +55,10 @@ class MuscleDef:
         max_force: Viscoelastic only: ``U``, the maximal contracting force, N, >= 0.
         rest_length_scale: Multiplies the natural length (``rest_length``, or the rest pose's path length), > 0;
             evolved muscles (:mod:`warp_animats.muscle_genes`) change it.
+        tension_limit: Viscoelastic only: the largest tension as a multiple of the contracting force ``u``, >= 1
+            (a Hill muscle's lengthening force saturates near 1.5-1.8 times its isometric force); None: eq. 8 as
+            written, whose stiffness and damping terms add force without bound to a muscle stretched beyond its
+            natural length or lengthening fast.
     """
 
     name: str
@@ -68,6 +72,7 @@ class MuscleDef:
     side: int = 1
     max_force: float = 0.0
     rest_length_scale: float = 1.0
+    tension_limit: float | None = None
 
 
 def _tree_path(parent: list[int], a: int, b: int) -> list[int]:
@@ -129,6 +134,15 @@ def validate_muscles(muscles: list[MuscleDef], *, body_count: int, parent: list[
         s = m.rest_length_scale
         if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s) or s <= 0.0:
             raise ValueError(f"{where}: rest_length_scale must be a positive finite number, got {s!r}")
+        c = m.tension_limit
+        if c is not None:
+            if m.kind != "viscoelastic":
+                raise ValueError(f"{where}: tension_limit applies to viscoelastic muscles only: remove it")
+            if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) or c < 1.0:
+                raise ValueError(
+                    f"{where}: tension_limit must be a finite number >= 1 (a multiple of the contracting force) or "
+                    f"omitted (no limit), got {c!r}"
+                )
         if m.kind == "spring":
             if not (isinstance(m.sigma, (int, float)) and 0.0 <= m.sigma < 1.0):
                 raise ValueError(f"{where}: sigma must be in [0, 1), got {m.sigma!r}")
@@ -163,6 +177,7 @@ class MuscleArrays:
         muscle_sigma: ``sigma`` (springs), float32 [M].
         muscle_side: +1 active / -1 passive (springs), float32 [M].
         muscle_max_force: ``U`` (viscoelastic), float32 [M], N.
+        muscle_tension_limit: Largest tension over ``u`` (viscoelastic), float32 [M], dimensionless; 0: none.
         muscle_command_index: Global command index, int32 [M].
         muscle_length: Path length at the last evaluation, float32 [M], m.
         muscle_velocity: Its rate of change, float32 [M], m/s.
@@ -184,6 +199,7 @@ class MuscleArrays:
     muscle_sigma: wp.array
     muscle_side: wp.array
     muscle_max_force: wp.array
+    muscle_tension_limit: wp.array
     muscle_command_index: wp.array
     muscle_length: wp.array
     muscle_velocity: wp.array
@@ -237,6 +253,7 @@ class MuscleArrays:
             muscle_sigma=f32([m.sigma for m in muscles]),
             muscle_side=f32([float(m.side) for m in muscles]),
             muscle_max_force=f32([m.max_force for m in muscles]),
+            muscle_tension_limit=f32([m.tension_limit or 0.0 for m in muscles]),
             muscle_command_index=i32([m.command for m in muscles], commands_per_copy),
             muscle_length=wp.zeros(n, dtype=float, device=device),
             muscle_velocity=wp.zeros(n, dtype=float, device=device),
@@ -281,6 +298,7 @@ def eval_muscles(
             muscles.muscle_sigma,
             muscles.muscle_side,
             muscles.muscle_max_force,
+            muscles.muscle_tension_limit,
             muscles.muscle_command_index,
             command,
         ],

@@ -163,6 +163,7 @@ class MuscleSpec:
     side: int = 1
     max_force: float = 0.0
     rest_length_scale: float = 1.0
+    tension_limit: float | None = None
 
 
 DRIVE_MODELS = ("compliant", "explicit")
@@ -563,7 +564,10 @@ def parse_scene(data: dict, *, file: str = "<scene>") -> Scene:
             side=r.int("side", 1, required=kind == "spring"),
             max_force=r.num("max_force", 0.0, required=kind == "viscoelastic", nonneg=True),
             rest_length_scale=r.num("rest_length_scale", 1.0, required=False, positive=True),
+            tension_limit=r.num("tension_limit", None, required=False, minimum=1.0),
         )
+        if kind != "viscoelastic" and spec.tension_limit is not None:
+            r.fail("tension_limit", "applies to viscoelastic muscles only: remove it")
         if spec.side not in (1, -1):
             r.fail("side", f"must be 1 (active) or -1 (passive), got {spec.side}")
         r.done()
