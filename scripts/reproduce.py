@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -174,6 +175,14 @@ def build_parser() -> argparse.ArgumentParser:
     add_evolve_muscle_option(
         p, where=" in the muscle-driven experiments (scale '<scale>-muscles' with its own folders and report markers)"
     )
+    p.add_argument(
+        "--scene",
+        action="append",
+        default=[],
+        metavar="EXPERIMENT=FILE",
+        help="run EXPERIMENT on another scene file (a variant of its shipped scene with the same joints and "
+        "actuators: other muscle parameters, drive model, step; scale 'custom'); repeat for several",
+    )
     p.add_argument("--progress", action="store_true", help="show each run's progress bar")
     p.add_argument("--skip-runs", action="store_true", help="do not evolve: report the finished runs only")
     return p
@@ -197,6 +206,9 @@ def resolve_settings(args) -> dict:
                 v["subpop_size"] = int(args.subpop_size)
             if args.episode_seconds is not None:
                 v["episode_seconds"] = float(args.episode_seconds)
+    scenes = scene_overrides(args.scene)
+    if scenes:
+        scale = "custom"
     if args.scene_step:
         for v in budget.values():
             v["step_multiple"] = 1
@@ -233,6 +245,7 @@ def resolve_settings(args) -> dict:
         "generations": args.generations,
         "subpop_size": args.subpop_size,
         "episode_seconds": args.episode_seconds,
+        "scenes": {e: shown_path(Path(f)) for e, f in scenes.items()} or None,
         "seeds": None if list(args.seeds) == [0, 1, 2, 3, 4] else [int(s) for s in args.seeds],
         "out": None if args.out is None else shown_path(Path(args.out)),
         "docs": None if args.docs is None else shown_path(Path(args.docs)),
@@ -246,6 +259,7 @@ def resolve_settings(args) -> dict:
         "heading_jitter_deg": jitter,
         "scene_step": bool(args.scene_step),
         "muscle_genes": genes,
+        "scenes": {e: str(f) for e, f in scenes.items()},
         "budget": budget,
         "device": str(dev),
         "workers": int(workers),
@@ -255,6 +269,45 @@ def resolve_settings(args) -> dict:
         "seeds": [int(s) for s in args.seeds],
         "experiments": [e for e in EXPERIMENTS if e in args.experiments],
     }
+
+
+def scene_overrides(given: list[str]) -> dict:
+    """``--scene EXPERIMENT=FILE`` options as ``{experiment: Path}``, each file checked against its experiment."""
+    from warp_animats.scene import SceneError, load_scene
+
+    out = {}
+    for text in given:
+        experiment, sep, file = text.partition("=")
+        if not sep or experiment not in EXPERIMENTS or not file:
+            raise SystemExit(
+                f"reproduce.py: error: --scene {text!r}: give EXPERIMENT=FILE with EXPERIMENT one of "
+                f"{', '.join(EXPERIMENTS)}"
+            )
+        if experiment in out:
+            raise SystemExit(f"reproduce.py: error: --scene: {experiment} is given twice")
+        try:
+            scene, shipped = load_scene(file), load_scene(EXPERIMENTS[experiment][0])
+        except SceneError as e:
+            raise SystemExit(f"reproduce.py: error: --scene {text}: {e}") from None
+        # the measures and baselines of an experiment read its joints and actuators by name and index
+        for what, of in (
+            ("joints", lambda sc: [j.name for j in sc.joints]),
+            ("muscles", lambda sc: [(m.name, m.kind, m.command) for m in sc.muscles]),
+            ("drives", lambda sc: [(d.joint, d.command) for d in sc.drives]),
+            ("controller outputs", lambda sc: list(sc.controller.outputs)),
+        ):
+            if of(scene) != of(shipped):
+                raise SystemExit(
+                    f"reproduce.py: error: --scene {text}: its {what} differ from those of the shipped scene "
+                    f"'{EXPERIMENTS[experiment][0]}' ({experiment}'s measures rely on them); change parameters only"
+                )
+        out[experiment] = Path(file)
+    return out
+
+
+def scene_source(experiment: str, settings) -> str:
+    """The scene an experiment runs: its shipped scene's name, or the file given with ``--scene``."""
+    return settings.get("scenes", {}).get(experiment, EXPERIMENTS[experiment][0])
 
 
 def shown_path(path: Path) -> str:
@@ -284,6 +337,8 @@ def command_line(settings) -> str:
         parts.append(f"--subpop-size {given['subpop_size']}")
     if given.get("episode_seconds") is not None:
         parts.append(f"--episode-seconds {given['episode_seconds']:g}")
+    for experiment, file in (given.get("scenes") or {}).items():
+        parts.append(f"--scene {shlex.quote(f'{experiment}={file}')}")
     if given.get("seeds") is not None:
         parts.append("--seeds " + " ".join(str(k) for k in given["seeds"]))
     for option in ("out", "docs", "markdown"):
@@ -300,7 +355,7 @@ def run_config(experiment: str, seed: int, settings):
     from warp_animats.run import RunConfig
     from warp_animats.scene import load_scene
 
-    scene_name = EXPERIMENTS[experiment][0]
+    scene_name = scene_source(experiment, settings)
     scene = load_scene(scene_name)
     b = settings["budget"][experiment]
     return RunConfig(
@@ -381,7 +436,7 @@ def experiment_scene(experiment: str, settings):
     from warp_animats.scene import load_scene
 
     b = settings["budget"][experiment]
-    scene = scene_with_episode(load_scene(EXPERIMENTS[experiment][0]), b["episode_seconds"])
+    scene = scene_with_episode(load_scene(scene_source(experiment, settings)), b["episode_seconds"])
     return scene_with_step_multiplied(scene, int(b.get("step_multiple", 1)))
 
 
@@ -426,7 +481,7 @@ def analyse_runs(settings, geometries: dict) -> dict:
             summary = json.loads((folder / "summary.json").read_text())
             rec = Recording.load(folder / "best_rollout.npz")
             geometry = geometries[experiment]
-            if (folder / "scene.toml").read_text() != scene_path(EXPERIMENTS[experiment][0]).read_text():
+            if (folder / "scene.toml").read_text() != scene_path(scene_source(experiment, settings)).read_text():
                 # the scene file changed since this run: measure it on the scene it was run on
                 geometry = Animat(load_run_scene(folder, read_config(folder)), device="cpu").geometry()
             log = read_log(folder)
@@ -572,6 +627,8 @@ def baseline_key(experiment: str, scene, settings) -> dict:
         "format": 3,  # 3: the second-order time step (explicit hinge springs, SHAKE lever arms)
         "code": code_versions(),
         "scene": scene.name,
+        # every parameter, so that a variant file (--scene) or an edited scene misses; not where the file lies
+        "scene_sha256": hashlib.sha256(repr(dataclasses.replace(scene, path="")).encode()).hexdigest(),
         "episode_seconds": scene.simulation.episode_seconds,
         "dt": scene.simulation.dt,
         "substeps": scene.simulation.substeps,
@@ -1243,7 +1300,7 @@ def muscle_gene_report(experiment: str, runs_e: list, settings: dict) -> list[st
     genes = settings.get("muscle_genes")
     if not genes or not runs_e or "muscles" not in runs_e[0]["summary"]:
         return []
-    scene = load_scene(EXPERIMENTS[experiment][0])
+    scene = load_scene(scene_source(experiment, settings))
     first = {}
     for m in scene.muscles:
         first.setdefault(m.command, m)
@@ -1291,7 +1348,7 @@ def report(results: dict) -> str:
         rows.append(
             [
                 e,
-                f"`{EXPERIMENTS[e][0]}`",
+                f"`{shown_path(Path(scene_source(e, s))) if e in s.get('scenes', {}) else EXPERIMENTS[e][0]}`",
                 b["generations"],
                 b["subpop_size"],
                 b["trials"],

@@ -327,3 +327,45 @@ def test_reproduction_caches_are_keyed_by_the_code_version(monkeypatch):
     assert key["code"]["warp_animats"] == warp_animats.__version__
     monkeypatch.setattr(warp_animats, "__version__", "0.0.1")
     assert reproduce.baseline_key("muscle_fish", scene, settings) != key
+
+
+def test_reproduction_runs_an_experiment_on_a_variant_scene(tmp_path):
+    import shlex
+
+    from warp_animats.scene import scene_path
+
+    reproduce = load_reproduce()
+    variant = tmp_path / "frog capped.toml"
+    variant.write_text(
+        scene_path("frog").read_text().replace("max_force = 0.15\n", "max_force = 0.15\ntension_limit = 1.8\n")
+    )
+    argv = ["--experiments", "frog", "--scene", f"frog={variant}", "--out", str(tmp_path / "runs")]
+    settings = reproduce.resolve_settings(reproduce.build_parser().parse_args(argv))
+    assert settings["scale"] == "custom" and settings["scenes"] == {"frog": str(variant)}
+    cfg = reproduce.run_config("frog", 0, settings)
+    assert cfg.scene == str(variant)
+    scene = reproduce.experiment_scene("frog", settings)
+    assert {m.tension_limit for m in scene.muscles} == {1.8}
+    # the baselines of the variant are not those of the shipped frog
+    shipped = reproduce.resolve_settings(reproduce.build_parser().parse_args(["--experiments", "frog"]))
+    key = reproduce.baseline_key("frog", scene, settings)
+    assert key != reproduce.baseline_key("frog", reproduce.experiment_scene("frog", shipped), shipped)
+    # the report's command names the file
+    command = shlex.split(reproduce.command_line(settings))
+    assert reproduce.resolve_settings(reproduce.build_parser().parse_args(command[2:])) == settings
+
+
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ("salmon=x.toml", "EXPERIMENT=FILE with EXPERIMENT one of muscle_fish, direct_fish, frog"),
+        ("frog", "EXPERIMENT=FILE"),
+        ("frog=/no/such/file.toml", "scene file does not exist"),
+        ("frog=plate_fish", "its joints differ from those of the shipped scene 'frog'"),
+        ("muscle_fish=plate_fish_direct", "its muscles differ from those of the shipped scene 'plate_fish'"),
+    ],
+)
+def test_reproduction_refuses_a_scene_that_is_not_a_variant_of_the_experiment(value, message):
+    reproduce = load_reproduce()
+    with pytest.raises(SystemExit, match=message):
+        reproduce.resolve_settings(reproduce.build_parser().parse_args(["--scene", value]))

@@ -394,3 +394,19 @@ def test_muscle_tension_limit_is_read_checked_and_built(fish_data, tmp_path):
     _expect(frog, "[[muscles]] 'hip_flexor_l'", "field 'tension_limit'", ">= 1.0", tmp_path=tmp_path)
     fish_data["muscles"][0]["tension_limit"] = 2.0
     _expect(fish_data, "'pair_a_act'", "field 'tension_limit'", "viscoelastic muscles only", tmp_path=tmp_path)
+
+
+def test_the_reproductions_capped_frog_is_the_shipped_frog_but_for_the_cap():
+    # docs/experiments/scenes/frog_tension_limit.toml copies scenes/frog.toml; an edit of the frog must reach it
+    from pathlib import Path
+
+    variant = load_scene(Path(__file__).parent.parent / "docs/experiments/scenes/frog_tension_limit.toml")
+    assert {m.tension_limit for m in variant.muscles} == {1.8}
+    uncapped = dataclasses.replace(
+        variant,
+        name="frog",
+        description=load_scene("frog").description,
+        path=load_scene("frog").path,
+        muscles=tuple(dataclasses.replace(m, tension_limit=None) for m in variant.muscles),
+    )
+    assert uncapped == load_scene("frog")
