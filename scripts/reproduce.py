@@ -493,6 +493,7 @@ def analyse_runs(settings, geometries: dict) -> dict:
                 {
                     "seed": seed,
                     "folder": str(folder),
+                    "code": json.loads((folder / "config.json").read_text()).get("versions", {}).get("warp_animats"),
                     "summary": summary,
                     "measures": measures,
                     "curve": {
@@ -1328,6 +1329,21 @@ def muscle_gene_report(experiment: str, runs_e: list, settings: dict) -> list[st
     ]
 
 
+def code_version_note(results: dict) -> list[str]:
+    """A paragraph when some runs were evolved by another warp_animats version than the one that measured them."""
+    here = results["versions"]["warp_animats"]
+    made = sorted({str(r.get("code")) for rs in results["runs"].values() for r in rs} - {here})
+    if not made:
+        return []
+    return [
+        f"**Code versions differ.** Some runs were evolved by warp_animats {', '.join(made)}; this report was made "
+        f"by {here}, which recomputed the baselines and every re-simulation (robustness, diagnostics) while the "
+        "measures of the best networks come from the rollouts the runs recorded. Install the runs' version to "
+        "regenerate the report as it was.",
+        "",
+    ]
+
+
 def report(results: dict) -> str:
     s = results["settings"]
     runs, agg, base, ver = results["runs"], results["aggregate"], results["baselines"], results["verdicts"]
@@ -1336,6 +1352,7 @@ def report(results: dict) -> str:
         f"worker process(es) per run, seeds {', '.join(map(str, s['seeds']))}) on {results['finished']}; "
         f"every number below comes from `{s['docs']}/results.json` of that command.",
         "",
+        *code_version_note(results),
         "### Budget",
         "",
     ]

@@ -369,3 +369,12 @@ def test_reproduction_refuses_a_scene_that_is_not_a_variant_of_the_experiment(va
     reproduce = load_reproduce()
     with pytest.raises(SystemExit, match=message):
         reproduce.resolve_settings(reproduce.build_parser().parse_args(["--scene", value]))
+
+
+def test_a_report_says_when_its_runs_were_evolved_by_other_code():
+    reproduce = load_reproduce()
+    results = {"versions": {"warp_animats": "0.2.0"}, "runs": {"frog": [{"code": "0.2.0"}, {"code": "0.2.0"}]}}
+    assert reproduce.code_version_note(results) == []
+    results["runs"]["muscle_fish"] = [{"code": "0.1.0"}]
+    (note, blank) = reproduce.code_version_note(results)
+    assert "evolved by warp_animats 0.1.0" in note and "made by 0.2.0" in note and blank == ""
