@@ -59,6 +59,17 @@ def rotate_by(q: wp.quat, dphi: wp.vec3):
     return wp.normalize(wp.quat(q[0] + 0.5 * dq[0], q[1] + 0.5 * dq[1], q[2] + 0.5 * dq[2], q[3] + 0.5 * dq[3]))
 
 
+@wp.func
+def turn_pair(
+    qp: wp.quat, qc: wp.quat, dphip: wp.vec3, dphic: wp.vec3, Ip: wp.mat33, Ic: wp.mat33, n: wp.vec3, lam: float
+):
+    """An angular correction ``lam`` about ``n`` shared by parent and child by their inverse inertias: both
+    orientations turned, and the turns added to the step's summed rotation corrections."""
+    turn_c = lam * (Ic * n)
+    turn_p = -lam * (Ip * n)
+    return rotate_by(qp, turn_p), rotate_by(qc, turn_c), dphip + turn_p, dphic + turn_c
+
+
 @wp.kernel
 def solve_hinges(
     body_q_prev: wp.array(dtype=wp.transform),
@@ -167,13 +178,7 @@ def solve_hinges(
                 angle = wp.atan2(s, wp.dot(ac, ap))
                 w = wp.dot(nrm, Ip * nrm) + wp.dot(nrm, Ic * nrm)
                 if w > 0.0:
-                    lam = angle / w
-                    turn_c = lam * (Ic * nrm)
-                    turn_p = -lam * (Ip * nrm)
-                    dphic = dphic + turn_c
-                    dphip = dphip + turn_p
-                    qc = rotate_by(qc, turn_c)
-                    qp = rotate_by(qp, turn_p)
+                    qp, qc, dphip, dphic = turn_pair(qp, qc, dphip, dphic, Ip, Ic, nrm, angle / w)
 
             # 3. hard limits (soft ones are torques, see the module docstring), about the axis at the step's start
             ap = wp.quat_rotate(wp.transform_get_rotation(body_q_prev[bp]) * fp, axis)
@@ -196,12 +201,7 @@ def solve_hinges(
                         hinge_lambda[j] = lam + dlam
                         corr = dlam
                 if corr != 0.0:
-                    turn_c = corr * (Ic * ap)
-                    turn_p = -corr * (Ip * ap)
-                    dphic = dphic + turn_c
-                    dphip = dphip + turn_p
-                    qc = rotate_by(qc, turn_c)
-                    qp = rotate_by(qp, turn_p)
+                    qp, qc, dphip, dphic = turn_pair(qp, qc, dphip, dphic, Ip, Ic, ap, corr)
 
             body_q[bp] = wp.transform(xp - wp.quat_rotate(qp, cp), qp)
             body_q[bc] = wp.transform(xc - wp.quat_rotate(qc, cc), qc)
