@@ -381,19 +381,31 @@ def run_config(experiment: str, seed: int, settings):
 _FREE_FIELDS = ("device", "workers", "usd")
 
 
+def check_run_settings(folder: Path, cfg) -> None:
+    """Refuses a run folder whose run was made with other settings than ``cfg`` (finished or not): its result is
+    not this command's, and a report over it would mix budgets."""
+    from warp_animats.run import read_config
+
+    old = read_config(folder).to_dict()
+    new = cfg.to_dict()
+    diff = {k: (old.get(k), new[k]) for k in new if k not in _FREE_FIELDS and old.get(k) != new[k]}
+    if diff:
+        raise SystemExit(
+            f"reproduce.py: error: {folder} holds a run with other settings (as run, as asked): {diff}: use another "
+            "--out, or the options that made it"
+        )
+
+
 def ensure_run(folder: Path, cfg, *, progress: bool) -> tuple[str, float]:
     """Runs, resumes or skips the run in ``folder``; returns what was done and the seconds it took."""
-    from warp_animats.run import Run, RunError, prepare_folder, read_config
+    from warp_animats.run import Run, RunError, prepare_folder
 
+    if (folder / "config.json").is_file():
+        check_run_settings(folder, cfg)
     if (folder / "summary.json").is_file():
         return "done", 0.0
     t0 = time.perf_counter()
     if (folder / "config.json").is_file():
-        old = read_config(folder).to_dict()
-        new = cfg.to_dict()
-        diff = {k: (old[k], new[k]) for k in new if k not in _FREE_FIELDS and old.get(k) != new[k]}
-        if diff:
-            raise SystemExit(f"reproduce.py: error: {folder} holds a run with other settings {diff}: use another --out")
         action = "resumed" if (folder / "checkpoint.npz").is_file() else "restarted"
     else:
         prepare_folder(cfg, folder)
@@ -478,6 +490,7 @@ def analyse_runs(settings, geometries: dict) -> dict:
             if not (folder / "summary.json").is_file():
                 print(f"note: {folder} is not finished; left out of the report", file=sys.stderr)
                 continue
+            check_run_settings(folder, run_config(experiment, seed, settings))
             summary = json.loads((folder / "summary.json").read_text())
             rec = Recording.load(folder / "best_rollout.npz")
             geometry = geometries[experiment]
@@ -951,7 +964,28 @@ def verdicts(runs: dict, base: dict) -> dict:
             "seeds": len(checks),
             "verdict": "holds" if n_all > len(checks) / 2 else ("partly" if n_all > 0 else "does not hold"),
         }
+        out["frog_joint_range"] = frog_joint_range_verdict(runs["frog"])
     return out
+
+
+def frog_joint_range_verdict(frog_runs: list) -> dict:
+    """Issue 9's "the frog's best stroke uses most of each joint's range", per seed: the smallest of the leg joints'
+    range fractions over the swimming phase against ``STROKE_DEEP_RANGE`` (the open-loop deep strokes' bar)."""
+    per_seed = {}
+    for r in frog_runs:
+        joints = r["measures"]["frog"]["joints"]
+        smallest = min(joints, key=lambda j: joints[j]["range_fraction"])
+        per_seed[str(r["seed"])] = {"smallest_joint": smallest, "range_fraction": joints[smallest]["range_fraction"]}
+    meeting = int(sum(v["range_fraction"] >= STROKE_DEEP_RANGE for v in per_seed.values()))
+    n = len(per_seed)
+    return {
+        "statement": "the frog's best stroke uses most of each joint's range",
+        "criterion": f"every leg joint sweeps at least {STROKE_DEEP_RANGE} of its limit range in the swimming phase",
+        "per_seed": per_seed,
+        "seeds_meeting": meeting,
+        "seeds": n,
+        "verdict": "holds" if meeting > n / 2 else ("partly" if meeting > 0 else "does not hold"),
+    }
 
 
 # ----------------------------------------------------------------------------------------------------------------------
@@ -1606,6 +1640,15 @@ def report(results: dict) -> str:
             f"phase; large knee motion = knee range ≥ {crit['knee_range_fraction_min']} of its limits; "
             f"toward light = final distance < start. **Verdict: {c['verdict']}** (holds: a majority of seeds "
             "meets all criteria).",
+            "",
+        ]
+    if "frog_joint_range" in ver:
+        c = ver["frog_joint_range"]
+        smallest = ", ".join(f"{fmt(v['range_fraction'])} ({v['smallest_joint']})" for v in c["per_seed"].values())
+        L += [
+            f"**Most of each joint's range:** {c['criterion']} in {c['seeds_meeting']} / {c['seeds']} seeds; the "
+            f"smallest joint's range fraction per seed ({', '.join(c['per_seed'])}): {smallest}. "
+            f"**Verdict: {c['verdict']}** (holds: a majority of seeds).",
             "",
         ]
     if results.get("diagnostics", {}).get("frog_knee"):

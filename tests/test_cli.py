@@ -1,9 +1,12 @@
 """The main job: scripts/run_esp.py end to end, resume after SIGKILL, and clear errors (issue: the main job)."""
 
 import csv
+import importlib.util
 import itertools
 import json
+import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -263,13 +266,16 @@ def test_step_multiple_coarsens_the_step_and_keeps_the_control_period():
         dataclasses.replace(cfg, step_multiple=0)
 
 
-def load_reproduce():
-    import importlib.util
+def load_script(name: str):
+    """A script of scripts/ as a module (they are not part of the package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
-    spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
-    reproduce = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(reproduce)
-    return reproduce
+
+def load_reproduce():
+    return load_script("reproduce")
 
 
 @pytest.mark.parametrize(
@@ -378,3 +384,99 @@ def test_a_report_says_when_its_runs_were_evolved_by_other_code():
     results["runs"]["muscle_fish"] = [{"code": "0.1.0"}]
     (note, blank) = reproduce.code_version_note(results)
     assert "evolved by warp_animats 0.1.0" in note and "made by 0.2.0" in note and blank == ""
+
+
+def frog_run(seed: int, ranges: dict, *, fold_depth: float = 0.1) -> dict:
+    """A frog run entry of a reproduction with the measures its verdicts read."""
+    joints = {j: {"range_fraction": f} for j, f in ranges.items()}
+    frog = {"joints": joints, "fold_depth": fold_depth, "alignment_per_stroke_deg": 30.0, "strokes": 5.0}
+    return {"seed": seed, "measures": {"frog": frog, "swim": {"final_distance": 0.1, "start_distance": 1.0}}}
+
+
+def test_the_frog_joint_range_verdict_counts_seeds_whose_every_joint_sweeps_half_its_range():
+    reproduce = load_reproduce()
+    wide = {"hip_l": 0.9, "knee_l": 0.8, "ankle_l": 1.0, "toe_l": 0.5}
+    narrow_knee = wide | {"knee_l": 0.2}
+    runs = {"frog": [frog_run(0, wide), frog_run(1, narrow_knee), frog_run(2, narrow_knee | {"hip_l": 0.1})]}
+    v = reproduce.verdicts(runs, {})
+    r = v["frog_joint_range"]
+    # seed 0's smallest joint is the toe at exactly the bar (>= passes); seeds 1 and 2 fall short at knee and hip
+    assert r["per_seed"]["0"] == {"smallest_joint": "toe_l", "range_fraction": 0.5}
+    assert [r["per_seed"][s]["smallest_joint"] for s in ("1", "2")] == ["knee_l", "hip_l"]
+    assert (r["seeds_meeting"], r["seeds"], r["verdict"]) == (1, 3, "partly")
+    # the knee criterion of claim 2 reads the same runs: only seed 0 has a knee at half its range
+    assert v["claim2"]["counts"]["large_knee_motion"] == 1
+    runs["frog"][1] = frog_run(1, wide)
+    assert reproduce.verdicts(runs, {})["frog_joint_range"]["verdict"] == "holds"
+    runs = {"frog": [frog_run(0, narrow_knee)]}
+    assert reproduce.verdicts(runs, {})["frog_joint_range"]["verdict"] == "does not hold"
+
+
+def write_report(folder: Path, subpop: int, knee: list[float]) -> Path:
+    """A reproduce.py --docs folder of frog runs with the given knee range fractions."""
+    runs = [
+        {"seed": i, "measures": {"frog": {"joints": {"knee_l": {"range_fraction": k}}}}} for i, k in enumerate(knee)
+    ]
+    results = {"settings": {"budget": {"frog": {"subpop_size": subpop, "generations": 15}}}, "runs": {"frog": runs}}
+    folder.mkdir()
+    (folder / "results.json").write_text(json.dumps(results))
+    return folder
+
+
+def test_compare_reports_correlates_a_measure_with_the_setting_the_reports_differ_in(tmp_path):
+    compare_reports = load_script("compare_reports")
+    small = write_report(tmp_path / "pop10", 10, [0.1, 0.2])
+    wide = write_report(tmp_path / "pop30", 30, [0.3, 0.4, math.nan])
+    out = compare_reports.compare(
+        [small, wide],
+        experiment="frog",
+        by="subpop_size",
+        measures=("frog.joints.knee_l.range_fraction",),
+        permutations=20000,
+        seed=0,
+    )
+    (row10, row30) = out["reports"]
+    assert row10["measures"]["frog.joints.knee_l.range_fraction"]["mean"] == pytest.approx(0.15)
+    assert row30["seeds"] == 3 and row30["measures"]["frog.joints.knee_l.range_fraction"]["mean"] == pytest.approx(0.35)
+    c = out["correlation"]["frog.joints.knee_l.range_fraction"]
+    # the NaN run is left out; ranks of the setting (0.5, 0.5, 2.5, 2.5) against (0, 1, 2, 3): rho = 4 / (2 sqrt 5)
+    assert c["runs"] == 4 and c["rho"] == pytest.approx(2 / math.sqrt(5))
+    # |rho| is that large when both of the two largest values fall in one report: 2 of the 6 splits. 0.02 is six
+    # standard errors of a share of 1/3 over 20000 permutations
+    assert c["p"] == pytest.approx(1 / 3, abs=0.02)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--experiment", "muscle_fish"], "no runs of experiment 'muscle_fish' (it has: frog)"),
+        (["--by", "hidden"], "--by 'hidden' is not a budget setting"),
+        (["--measure", "frog.joints.ankle_l.range_fraction"], "frog.joints has no 'ankle_l' (it has: knee_l)"),
+    ],
+)
+def test_compare_reports_names_what_it_cannot_compare(tmp_path, argv, message):
+    compare_reports = load_script("compare_reports")
+    folder = write_report(tmp_path / "pop10", 10, [0.1, 0.2])
+    with pytest.raises(SystemExit, match=re.escape(message)):
+        compare_reports.main([str(folder), *argv])
+    with pytest.raises(SystemExit, match=r"no results\.json"):
+        compare_reports.main([str(tmp_path / "missing")])
+
+
+def test_a_reproduction_refuses_a_finished_run_made_with_other_settings(tmp_path):
+    # a finished run is skipped; one with another budget in the same --out would make a report over mixed budgets
+    from warp_animats.run import prepare_folder
+
+    reproduce = load_reproduce()
+    argv = ["--experiments", "frog", "--generations", "3", "--out", str(tmp_path / "runs")]
+    settings = reproduce.resolve_settings(reproduce.build_parser().parse_args(argv))
+    folder = tmp_path / "runs" / "frog" / "seed0"
+    prepare_folder(reproduce.run_config("frog", 0, settings), folder)
+    (folder / "summary.json").write_text("{}")
+    assert reproduce.ensure_run(folder, reproduce.run_config("frog", 0, settings), progress=False) == ("done", 0.0)
+    longer = reproduce.resolve_settings(reproduce.build_parser().parse_args([*argv, "--generations", "5"]))
+    with pytest.raises(SystemExit, match=r"holds a run with other settings .*'generations': \(3, 5\)"):
+        reproduce.ensure_run(folder, reproduce.run_config("frog", 0, longer), progress=False)
+    # the device and the worker count do not change a result
+    other_workers = reproduce.resolve_settings(reproduce.build_parser().parse_args([*argv, "--workers", "1"]))
+    assert reproduce.ensure_run(folder, reproduce.run_config("frog", 0, other_workers), progress=False)[0] == "done"

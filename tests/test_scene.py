@@ -410,3 +410,16 @@ def test_the_reproductions_capped_frog_is_the_shipped_frog_but_for_the_cap():
         muscles=tuple(dataclasses.replace(m, tension_limit=None) for m in variant.muscles),
     )
     assert uncapped == load_scene("frog")
+
+
+def test_the_reproductions_explicit_direct_fish_is_the_shipped_one_but_for_the_drive_model():
+    # docs/experiments/scenes/plate_fish_direct_explicit.toml copies scenes/plate_fish_direct.toml
+    from pathlib import Path
+
+    shipped = load_scene("plate_fish_direct")
+    variant = load_scene(Path(__file__).parent.parent / "docs/experiments/scenes/plate_fish_direct_explicit.toml")
+    assert {d.model for d in variant.drives} == {"explicit"} and {d.model for d in shipped.drives} == {"compliant"}
+    compliant = dataclasses.replace(
+        variant, path=shipped.path, drives=tuple(dataclasses.replace(d, model="compliant") for d in variant.drives)
+    )
+    assert compliant == shipped

@@ -1,0 +1,160 @@
+"""Compare reproductions that differ in one budget setting: per report, the mean and spread of chosen measures of
+one experiment's best networks, and over all their runs the rank correlation of each measure with that setting.
+
+    python scripts/compare_reports.py docs/experiments/muscles-v2 docs/experiments/muscles-pop30 \\
+        docs/experiments/muscles-pop60 --experiment frog --by subpop_size
+
+Each folder is a ``--docs`` folder of ``scripts/reproduce.py`` (its ``results.json``). The correlation is
+Spearman's rho (average ranks for ties, so runs of the same report share the setting's rank), with a two-sided
+permutation p value: the share of random reassignments of the measure to the runs whose |rho| is at least the
+observed one (seeded, so the printed figures repeat).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+#: Measures printed when none are given, per experiment: dotted paths into a run's ``measures``.
+DEFAULT_MEASURES = {
+    "frog": (
+        "swim.fitness",
+        "frog.approach_speed",
+        "frog.range_fraction_min",
+        "frog.range_fraction_mean",
+        "frog.joints.hip_l.range_fraction",
+        "frog.joints.knee_l.range_fraction",
+        "frog.fold_depth",
+        "frog.alignment_per_stroke_deg",
+    ),
+    "muscle_fish": ("swim.fitness", "oscillation.body_amplitude_deg", "oscillation.hinge_amplitude_mean_deg"),
+    "direct_fish": ("swim.fitness", "oscillation.body_amplitude_deg", "oscillation.hinge_amplitude_mean_deg"),
+}
+
+
+class CompareError(ValueError):
+    """A report folder, experiment, setting or measure that cannot be compared; the message says which and why."""
+
+
+def load_report(folder: Path, experiment: str, by: str) -> tuple[float, list[dict]]:
+    """The value of budget setting ``by`` and the run entries of ``experiment`` in one report folder."""
+    path = Path(folder) / "results.json"
+    if not path.is_file():
+        raise CompareError(f"{folder}: no results.json (give a --docs folder of scripts/reproduce.py)")
+    results = json.loads(path.read_text())
+    runs = results.get("runs", {}).get(experiment)
+    if not runs:
+        have = ", ".join(sorted(results.get("runs", {}))) or "none"
+        raise CompareError(f"{folder}: no runs of experiment {experiment!r} (it has: {have})")
+    budget = results["settings"]["budget"][experiment]
+    if by not in budget:
+        raise CompareError(f"--by {by!r} is not a budget setting of {folder} (one of: {', '.join(sorted(budget))})")
+    return float(budget[by]), runs
+
+
+def measure(run: dict, dotted: str) -> float:
+    """The measure at dotted path ``dotted`` of one run entry (``swim.fitness``, ``frog.joints.knee_l....``)."""
+    node = run["measures"]
+    for i, key in enumerate(dotted.split(".")):
+        if not isinstance(node, dict) or key not in node:
+            where = ".".join(dotted.split(".")[:i]) or "measures"
+            have = ", ".join(sorted(node)) if isinstance(node, dict) else "a number"
+            raise CompareError(f"measure {dotted!r}: {where} has no {key!r} (it has: {have})")
+        node = node[key]
+    return float(node) if node is not None else math.nan
+
+
+def average_ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks 0..n-1 of ``x``, tied values sharing the mean of their ranks."""
+    order = np.argsort(x, kind="stable")
+    ranks = np.empty(len(x))
+    ranks[order] = np.arange(len(x), dtype=float)
+    for value in np.unique(x):
+        tied = x == value
+        ranks[tied] = ranks[tied].mean()
+    return ranks
+
+
+def spearman(x: np.ndarray, y: np.ndarray, *, permutations: int, rng: np.random.Generator) -> tuple[float, float]:
+    """Spearman's rho of ``x`` and ``y`` and its two-sided permutation p value (NaN when either is constant)."""
+    rx, ry = average_ranks(x), average_ranks(y)
+    if np.ptp(rx) == 0 or np.ptp(ry) == 0:
+        return math.nan, math.nan
+    rho = float(np.corrcoef(rx, ry)[0, 1])
+    perm = np.array([np.corrcoef(rx, rng.permutation(ry))[0, 1] for _ in range(permutations)])
+    # a small tolerance so that permutations equal to the observed ordering count as "at least as extreme"
+    p = (1 + np.count_nonzero(np.abs(perm) >= abs(rho) - 1e-12)) / (1 + permutations)
+    return rho, float(p)
+
+
+def compare(
+    folders: list[Path], *, experiment: str, by: str, measures: tuple[str, ...], permutations: int, seed: int
+) -> dict:
+    """Per report and over all runs: see the module docstring. Runs whose measure is NaN are left out of it."""
+    reports = []
+    for folder in folders:
+        value, runs = load_report(folder, experiment, by)
+        reports.append({"folder": str(folder), "by": value, "runs": runs})
+    rng = np.random.default_rng(seed)
+    out = {"experiment": experiment, "by": by, "reports": [], "correlation": {}}
+    for r in reports:
+        row = {"folder": r["folder"], by: r["by"], "seeds": len(r["runs"]), "measures": {}}
+        for name in measures:
+            values = np.array([measure(run, name) for run in r["runs"]])
+            values = values[np.isfinite(values)]
+            std = float(values.std(ddof=1)) if len(values) > 1 else math.nan
+            row["measures"][name] = {"mean": float(values.mean()) if len(values) else math.nan, "std": std}
+        out["reports"].append(row)
+    for name in measures:
+        label = np.array([r["by"] for r in reports for _ in r["runs"]])
+        values = np.array([measure(run, name) for r in reports for run in r["runs"]])
+        keep = np.isfinite(values)
+        rho, p = spearman(label[keep], values[keep], permutations=permutations, rng=rng)
+        out["correlation"][name] = {"rho": rho, "p": p, "runs": int(keep.sum())}
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("folders", nargs="+", type=Path, help="--docs folders of scripts/reproduce.py")
+    parser.add_argument("--experiment", default="frog", choices=sorted(DEFAULT_MEASURES), help="(default: frog)")
+    parser.add_argument("--by", default="subpop_size", help="the budget setting they differ in (default: subpop_size)")
+    parser.add_argument("--measure", action="append", help="dotted path into a run's measures; repeatable")
+    parser.add_argument("--permutations", type=int, default=20000, help="(default: 20000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the permutations (default: 0)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.permutations < 1:
+        raise SystemExit(f"--permutations must be a positive integer, got {args.permutations}")
+    measures = tuple(args.measure) if args.measure else DEFAULT_MEASURES[args.experiment]
+    try:
+        out = compare(
+            args.folders,
+            experiment=args.experiment,
+            by=args.by,
+            measures=measures,
+            permutations=args.permutations,
+            seed=args.seed,
+        )
+    except CompareError as err:
+        raise SystemExit(f"error: {err}") from None
+    width = max(len(m) for m in measures)
+    for row in out["reports"]:
+        print(f"{row['folder']}: {args.by} = {row[args.by]:g}, {row['seeds']} seeds")
+        for name, st in row["measures"].items():
+            print(f"  {name:<{width}}  {st['mean']:9.3f} ± {st['std']:.3f}")
+    print(f"Spearman rho against {args.by} over all runs (two-sided permutation p, {args.permutations} permutations):")
+    for name, c in out["correlation"].items():
+        print(f"  {name:<{width}}  rho = {c['rho']:+.2f}  p = {c['p']:.3f}  ({c['runs']} runs)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
