@@ -119,20 +119,20 @@ def compare(
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from warp_animats.cli import positive_int
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", type=Path, help="--docs folders of scripts/reproduce.py")
     parser.add_argument("--experiment", default="frog", choices=sorted(DEFAULT_MEASURES), help="(default: frog)")
     parser.add_argument("--by", default="subpop_size", help="the budget setting they differ in (default: subpop_size)")
     parser.add_argument("--measure", action="append", help="dotted path into a run's measures; repeatable")
-    parser.add_argument("--permutations", type=int, default=20000, help="(default: 20000)")
+    parser.add_argument("--permutations", type=positive_int, default=20000, help="(default: 20000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the permutations (default: 0)")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.permutations < 1:
-        raise SystemExit(f"--permutations must be a positive integer, got {args.permutations}")
     measures = tuple(args.measure) if args.measure else DEFAULT_MEASURES[args.experiment]
     try:
         out = compare(
