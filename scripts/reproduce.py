@@ -9,7 +9,8 @@ travelling wave of a small grid); writes ``results.json``, the figures and a mar
 
 Every run is a results folder ``<out>/<experiment>/seed<k>`` of :mod:`warp_animats.run`. Finished runs (with
 ``summary.json``) are skipped, interrupted ones (with ``checkpoint.npz``) resumed, so the command can be rerun
-at any time; the baselines are cached in ``<out>/baselines``. ``python scripts/reproduce.py --help`` lists the
+at any time; a folder whose run was made with other settings is refused. The baselines are cached in
+``<out>/baselines``. ``python scripts/reproduce.py --help`` lists the
 options.
 """
 
@@ -962,7 +963,7 @@ def verdicts(runs: dict, base: dict) -> dict:
             "per_seed": checks,
             "counts": counts,
             "seeds": len(checks),
-            "verdict": "holds" if n_all > len(checks) / 2 else ("partly" if n_all > 0 else "does not hold"),
+            "verdict": majority_verdict(n_all, len(checks)),
         }
         out["frog_joint_range"] = frog_joint_range_verdict(runs["frog"])
     return out
@@ -984,8 +985,13 @@ def frog_joint_range_verdict(frog_runs: list) -> dict:
         "per_seed": per_seed,
         "seeds_meeting": meeting,
         "seeds": n,
-        "verdict": "holds" if meeting > n / 2 else ("partly" if meeting > 0 else "does not hold"),
+        "verdict": majority_verdict(meeting, n),
     }
+
+
+def majority_verdict(meeting: int, seeds: int) -> str:
+    """A frog claim holds when a majority of seeds meets it, partly when some do."""
+    return "holds" if meeting > seeds / 2 else ("partly" if meeting > 0 else "does not hold")
 
 
 # ----------------------------------------------------------------------------------------------------------------------
