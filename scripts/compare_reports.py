@@ -101,19 +101,20 @@ def compare(
         reports.append({"folder": str(folder), "by": value, "runs": runs})
     rng = np.random.default_rng(seed)
     out = {"experiment": experiment, "by": by, "reports": [], "correlation": {}}
-    for r in reports:
+    # each measure of each run, read once: values[name][k] for report k
+    values = {name: [np.array([measure(run, name) for run in r["runs"]]) for r in reports] for name in measures}
+    for k, r in enumerate(reports):
         row = {"folder": r["folder"], by: r["by"], "seeds": len(r["runs"]), "measures": {}}
         for name in measures:
-            values = np.array([measure(run, name) for run in r["runs"]])
-            values = values[np.isfinite(values)]
-            std = float(values.std(ddof=1)) if len(values) > 1 else math.nan
-            row["measures"][name] = {"mean": float(values.mean()) if len(values) else math.nan, "std": std}
+            v = values[name][k][np.isfinite(values[name][k])]
+            std = float(v.std(ddof=1)) if len(v) > 1 else math.nan
+            row["measures"][name] = {"mean": float(v.mean()) if len(v) else math.nan, "std": std}
         out["reports"].append(row)
+    label = np.array([r["by"] for r in reports for _ in r["runs"]])
     for name in measures:
-        label = np.array([r["by"] for r in reports for _ in r["runs"]])
-        values = np.array([measure(run, name) for r in reports for run in r["runs"]])
-        keep = np.isfinite(values)
-        rho, p = spearman(label[keep], values[keep], permutations=permutations, rng=rng)
+        v = np.concatenate(values[name])
+        keep = np.isfinite(v)
+        rho, p = spearman(label[keep], v[keep], permutations=permutations, rng=rng)
         out["correlation"][name] = {"rho": rho, "p": p, "runs": int(keep.sum())}
     return out
 

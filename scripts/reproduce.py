@@ -401,12 +401,13 @@ def ensure_run(folder: Path, cfg, *, progress: bool) -> tuple[str, float]:
     """Runs, resumes or skips the run in ``folder``; returns what was done and the seconds it took."""
     from warp_animats.run import Run, RunError, prepare_folder
 
-    if (folder / "config.json").is_file():
+    begun = (folder / "config.json").is_file()
+    if begun:
         check_run_settings(folder, cfg)
     if (folder / "summary.json").is_file():
         return "done", 0.0
     t0 = time.perf_counter()
-    if (folder / "config.json").is_file():
+    if begun:
         action = "resumed" if (folder / "checkpoint.npz").is_file() else "restarted"
     else:
         prepare_folder(cfg, folder)
