@@ -7,7 +7,8 @@ one experiment's best networks, and over all their runs the rank correlation of 
 Each folder is a ``--docs`` folder of ``scripts/reproduce.py`` (its ``results.json``). The correlation is
 Spearman's rho (average ranks for ties, so runs of the same report share the setting's rank), with a two-sided
 permutation p value: the share of random reassignments of the measure to the runs whose |rho| is at least the
-observed one (seeded, so the printed figures repeat).
+observed one (seeded, so the printed figures repeat). ``--figure`` draws each measure against the setting (every
+run a dot, each report's mean and spread a bar), ``--json`` writes the comparison with every run's value.
 """
 
 from __future__ import annotations
@@ -15,9 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
+
+from warp_animats.jsonsafe import json_safe
 
 #: Measures printed when none are given, per experiment: dotted paths into a run's ``measures``.
 DEFAULT_MEASURES = {
@@ -108,7 +112,11 @@ def compare(
         for name in measures:
             v = values[name][k][np.isfinite(values[name][k])]
             std = float(v.std(ddof=1)) if len(v) > 1 else math.nan
-            row["measures"][name] = {"mean": float(v.mean()) if len(v) else math.nan, "std": std}
+            row["measures"][name] = {
+                "mean": float(v.mean()) if len(v) else math.nan,
+                "std": std,
+                "values": [float(x) for x in values[name][k]],
+            }
         out["reports"].append(row)
     label = np.array([r["by"] for r in reports for _ in r["runs"]])
     for name in measures:
@@ -117,6 +125,47 @@ def compare(
         rho, p = spearman(label[keep], v[keep], permutations=permutations, rng=rng)
         out["correlation"][name] = {"rho": rho, "p": p, "runs": int(keep.sum())}
     return out
+
+
+def plot_comparison(path: Path, out: dict) -> Path:
+    """Each measure of ``out`` (from :func:`compare`) against the setting: one panel per measure, every run a dot
+    (NaN runs left out), each report's mean with its standard deviation as an error bar, rho and p in the title."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    names = list(out["correlation"])
+    cols = min(len(names), 4)
+    rows = math.ceil(len(names) / cols)
+    fig = Figure(figsize=(3.2 * cols, 2.8 * rows), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    by = out["by"]
+    settings = np.array([r[by] for r in out["reports"]])
+    # a log axis when the settings span a factor of 4 or more (population sizes 10, 30, 60, 120)
+    log_x = bool(np.all(settings > 0) and settings.max() >= 4 * settings.min())
+    for i, name in enumerate(names):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        for r in out["reports"]:
+            m = r["measures"][name]
+            v = np.array(m["values"])
+            v = v[np.isfinite(v)]
+            ax.plot(np.full(len(v), r[by]), v, "o", color="0.6", markersize=4, zorder=1)
+            if len(v):
+                std = m["std"] if math.isfinite(m["std"]) else 0.0
+                ax.errorbar(r[by], m["mean"], yerr=std, fmt="s", color="C0", capsize=4, markersize=6, zorder=2)
+        means = [r["measures"][name]["mean"] for r in out["reports"]]
+        ax.plot(settings, means, "-", color="C0", linewidth=1, zorder=2)
+        if log_x:
+            ax.set_xscale("log")
+        ax.set_xticks(settings)
+        ax.set_xticklabels([f"{s:g}" for s in settings])
+        ax.minorticks_off()
+        c = out["correlation"][name]
+        ax.set_title(f"{name}\nrho = {c['rho']:+.2f}, p = {c['p']:.3f} ({c['runs']} runs)", fontsize=8)
+        ax.set_xlabel(by, fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.suptitle(f"{out['experiment']}: best network of each run against {by}", fontsize=9)
+    fig.savefig(path, format="png")
+    return Path(path)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -129,12 +178,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--measure", action="append", help="dotted path into a run's measures; repeatable")
     parser.add_argument("--permutations", type=positive_int, default=20000, help="(default: 20000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the permutations (default: 0)")
+    parser.add_argument("--figure", type=Path, help="also draw each measure against the setting into this PNG file")
+    parser.add_argument("--json", type=Path, help="also write the comparison, with every run's value, to this file")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     measures = tuple(args.measure) if args.measure else DEFAULT_MEASURES[args.experiment]
+    for option, path in (("--figure", args.figure), ("--json", args.json)):
+        # refused before comparing, so that nothing is computed for an output that cannot be written
+        if path is not None and not path.parent.is_dir():
+            raise SystemExit(f"error: {option} {path}: folder {path.parent} does not exist (create it first)")
     try:
         out = compare(
             args.folders,
@@ -154,6 +209,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Spearman rho against {args.by} over all runs (two-sided permutation p, {args.permutations} permutations):")
     for name, c in out["correlation"].items():
         print(f"  {name:<{width}}  rho = {c['rho']:+.2f}  p = {c['p']:.3f}  ({c['runs']} runs)")
+    if args.json is not None:
+        out["command"] = "python scripts/compare_reports.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        out["permutations"], out["seed"] = args.permutations, args.seed
+        # a run without the measure is written as null
+        args.json.write_text(json.dumps(json_safe(out), indent=1) + "\n")
+        print(f"wrote {args.json}")
+    if args.figure is not None:
+        print(f"wrote {plot_comparison(args.figure, out)}")
     return 0
 
 

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from warp_animats.jsonsafe import json_safe
+
 ROOT = Path(__file__).resolve().parent.parent
 
 #: Experiment name -> (scene, label).
@@ -694,7 +696,7 @@ def baselines(settings, geometries: dict) -> dict:
                 rec.save(files[k])
             entry["recordings"] = sorted(recordings)
             entry["seconds"] = time.perf_counter() - t0
-            path.write_text(json.dumps(clean(entry), indent=1))
+            path.write_text(json.dumps(json_safe(entry), indent=1))
             print(f"baselines of {experiment}: {entry['seconds']:.0f} s", flush=True)
         geometry = geometries[experiment]
         rnd = recordings["random"]
@@ -783,24 +785,6 @@ def knee_diagnostics(settings) -> dict:
 
 # ----------------------------------------------------------------------------------------------------------------------
 # statistics and verdicts
-
-
-def clean(value, drop=()):
-    """JSON-safe: numpy scalars to Python, NaN/inf to None, ``drop`` keys left out."""
-    if isinstance(value, dict):
-        return {str(k): clean(v, drop) for k, v in value.items() if k not in drop}
-    if isinstance(value, list | tuple):
-        return [clean(v, drop) for v in value]
-    if isinstance(value, np.ndarray):
-        return clean(value.tolist(), drop)
-    if isinstance(value, np.bool_ | bool):
-        return bool(value)
-    if isinstance(value, np.integer | int):
-        return int(value)
-    if isinstance(value, np.floating | float):
-        v = float(value)
-        return v if math.isfinite(v) else None
-    return value
 
 
 def stats(values) -> dict:
@@ -2008,7 +1992,7 @@ def main(argv=None) -> int:
         "timestep_transfer": transfer,
         "scene_muscle_rerun": muscle_rerun,
     }
-    results = clean(results, drop=("recording",))
+    results = json_safe(results, drop=("recording",))
     (docs / "results.json").write_text(json.dumps(results, indent=1))
     text = report(results)
     (docs / "report.md").write_text(text + "\n")

@@ -446,6 +446,26 @@ def test_compare_reports_correlates_a_measure_with_the_setting_the_reports_diffe
     assert c["p"] == pytest.approx(1 / 3, abs=0.02)
 
 
+def test_compare_reports_writes_every_runs_value_and_a_figure(tmp_path, capsys):
+    compare_reports = load_script("compare_reports")
+    small = write_report(tmp_path / "pop10", 10, [0.1, 0.2])
+    wide = write_report(tmp_path / "pop30", 30, [0.3, math.nan])
+    argv = [str(small), str(wide), "--measure", "frog.joints.knee_l.range_fraction", "--permutations", "10"]
+    figure, table = tmp_path / "cmp.png", tmp_path / "cmp.json"
+    assert compare_reports.main([*argv, "--figure", str(figure), "--json", str(table)]) == 0
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # strict JSON: the NaN run is null, not a bare NaN that other readers refuse
+    out = json.loads(table.read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    rows = [r["measures"]["frog.joints.knee_l.range_fraction"] for r in out["reports"]]
+    assert [r["values"] for r in rows] == [[0.1, 0.2], [0.3, None]]
+    assert rows[1]["std"] is None and out["command"].startswith("python scripts/compare_reports.py")
+    # an output folder that does not exist is refused before anything is compared, naming the option
+    capsys.readouterr()
+    with pytest.raises(SystemExit, match=re.escape(f"--figure {tmp_path / 'no' / 'x.png'}: folder")):
+        compare_reports.main([*argv, "--figure", str(tmp_path / "no" / "x.png")])
+    assert capsys.readouterr().out == ""
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
