@@ -60,6 +60,9 @@ def check_args(p: argparse.ArgumentParser, args) -> None:
         p.error(f"--seconds must be positive, got {args.seconds}")
     if not 0 < args.deep <= 1:
         p.error(f"--deep must lie in (0, 1], got {args.deep}")
+    if args.json is not None and not Path(args.json).parent.is_dir():
+        # refused before the strokes swim, so that their figures are not computed for a file that cannot be written
+        p.error(f"--json {args.json}: folder {Path(args.json).parent} does not exist (create it first)")
 
 
 def main(argv=None) -> int:
@@ -140,8 +143,11 @@ def main(argv=None) -> int:
     )
     describe("fastest deep stroke", max(deep, key=lambda r: r["approach_speed"], default=None))
     if args.json:
+        from warp_animats.jsonsafe import json_safe
+
         out = dict(scene=scene.name, dt=sim.dt, episode_seconds=sim.episode_seconds, strokes=rows)
-        Path(args.json).write_text(json.dumps(out, indent=1))
+        # a failed stroke's NaN figures are written as null (strict JSON)
+        Path(args.json).write_text(json.dumps(json_safe(out), indent=1))
     return 0
 
 

@@ -446,6 +446,14 @@ def test_compare_reports_correlates_a_measure_with_the_setting_the_reports_diffe
     assert c["p"] == pytest.approx(1 / 3, abs=0.02)
 
 
+def test_frog_strokes_refuses_a_json_file_in_a_missing_folder_before_swimming(tmp_path, capsys):
+    frog_strokes = load_script("frog_strokes")
+    with pytest.raises(SystemExit):
+        frog_strokes.main(["--json", str(tmp_path / "no" / "strokes.json")])
+    err = capsys.readouterr().err
+    assert f"--json {tmp_path / 'no' / 'strokes.json'}: folder" in err and "does not exist" in err
+
+
 def test_compare_reports_writes_every_runs_value_and_a_figure(tmp_path, capsys):
     compare_reports = load_script("compare_reports")
     small = write_report(tmp_path / "pop10", 10, [0.1, 0.2])
