@@ -28,12 +28,28 @@ vectors, kept apart: ``body_dx`` and the rotation vectors ``body_dphi``) to the 
 than differencing the poses before and after the step. In float32 a difference of positions carries the rounding of
 the absolute position (``eps |x|``) divided by ``dt``, which grew as the step shrank and made a fish's path depend on
 where in the world it swims (measured: final distance 1.22 m at the origin, 1.31 m 10 m away, dt 0.625 ms). A
-difference of unit quaternions carries ``eps`` divided by ``dt / 2`` into the angular velocity, a bias that grew
-as the step shrank: a plate pair rolled by a torque and coasting in water ended 7.9e-3 (quaternion component) apart
-after 0.5 s at 1.25 ms and 78 us (now 2.2e-4; ``tests/test_timestep.py``), and the runs at a quarter of the step
-that the convergence figures compare with carried it (``scripts/timestep_study.py``, 10 s at 0.625 ms: the directly
-driven fish under the 0.5, 2.5-Hz wave 2.4 % before, 0.89 % after). The sum and the composed rotations differ by the
-cube of a correction's angle (``rotate_by`` is exact to that order).
+difference of unit quaternions (0.1.0) carries ``eps`` divided by ``dt / 2`` into the angular velocity, a bias that
+grew as the step shrank: a plate pair rolled by a torque and coasting in water ended 7.9e-3 (quaternion component)
+apart after 0.5 s at 1.25 ms and 78 us (now 2.2e-4; ``tests/test_timestep.py``), and the runs at a quarter of the
+step that the convergence figures compare with carried it (``scripts/timestep_study.py``, 10 s at 0.625 ms: the
+directly driven fish under the 0.5, 2.5-Hz wave 2.4 % before, 0.89 % after).
+
+The orientation follows the angular velocity. As the position is the start's plus the step's displacement (the
+free one, then the corrections), each body's orientation is the start's turned by the step's rotation vector,
+``phi = w dt + sum of corrections``, the way the integrator turns it (``turned``), so the velocity ``phi / dt``
+turns the start orientation exactly into the end one. 0.2.0 instead composed each correction onto the iterate
+(``q <- turn(dphi) q`` after the free turn) while adding it to the velocity: the two differ by the commutator
+``dphi x w dt / 2``, and where a light body spins fast while its hinges correct it hard (a frog's foot and fin
+under stiff muscles) the velocity no longer matched the motion and the chain gained energy until it blew up.
+Measured at the CPU budget's 1.25-ms step: random networks of the frog with evolved muscles (stiffness up to 100
+1/m, damping up to 2 s/m, natural length 0.8-1.2) failed in 29 of 300 with 0.2.0, 5 of 300 now; under random 0/1
+commands with every muscle at k = 100 1/m and 0.8 of its natural length, 35 of 40 with 0.2.0, none now
+(``tests/test_timestep.py``); 0.1.0's evolution runs lost 0.07 % of their evaluations, 0.2.0's 2-4 %. The
+convergence figures above are unchanged (muscle fish 12.6 %, 3.2 %, 0.80 %; the direct fish's explicit drive 6.8 %,
+1.8 %, 0.44 % at 2.5, 1.25 and 0.625 ms). What still fails is the muscles' damping ``u b dl/dt``: explicit, it
+needs ``u b dt`` well below the effective mass along the muscle, which a foot or fin of a few grams and ``b = 2``
+s/m exceed at 1.25 ms (every muscle at b = 2 s/m, k = 100 1/m and 0.8 of its length: 16 of 40 copies
+fail; at the scene's k and length: 2 of 40).
 """
 
 import warp as wp
@@ -53,21 +69,33 @@ def inv_inertia_world(q: wp.quat, inv_inertia_body: wp.mat33):
 
 
 @wp.func
-def rotate_by(q: wp.quat, dphi: wp.vec3):
-    """``q`` turned by the small rotation vector ``dphi`` (world frame), renormalised."""
-    dq = wp.quat(dphi[0], dphi[1], dphi[2], 0.0) * q
-    return wp.normalize(wp.quat(q[0] + 0.5 * dq[0], q[1] + 0.5 * dq[1], q[2] + 0.5 * dq[2], q[3] + 0.5 * dq[3]))
+def turned(q0: wp.quat, phi: wp.vec3):
+    """``q0`` turned by the step's rotation vector ``phi`` (world frame) as warp.sim's integrator turns it:
+    ``normalize(q0 + [phi, 0] q0 / 2)``."""
+    # normalised after the product, as the integrator does: a turn normalised first has w = 1 to float32 rounding
+    # for |phi| < 7e-4 rad, and its product with q0 a norm above 1 by |phi|^2 / 8, always in the same direction
+    return wp.normalize(wp.quat(0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2], 1.0) * q0)
 
 
 @wp.func
 def turn_pair(
-    qp: wp.quat, qc: wp.quat, dphip: wp.vec3, dphic: wp.vec3, Ip: wp.mat33, Ic: wp.mat33, n: wp.vec3, lam: float
+    q0p: wp.quat,
+    q0c: wp.quat,
+    phip: wp.vec3,
+    phic: wp.vec3,
+    dphip: wp.vec3,
+    dphic: wp.vec3,
+    Ip: wp.mat33,
+    Ic: wp.mat33,
+    n: wp.vec3,
+    lam: float,
 ):
-    """An angular correction ``lam`` about ``n`` shared by parent and child by their inverse inertias: both
-    orientations turned, and the turns added to the step's summed rotation corrections."""
-    turn_c = lam * (Ic * n)
-    turn_p = -lam * (Ip * n)
-    return rotate_by(qp, turn_p), rotate_by(qc, turn_c), dphip + turn_p, dphic + turn_c
+    """An angular correction ``lam`` about ``n`` shared by parent and child by their inverse inertias: added to
+    each body's corrections ``dphi``, and both orientations turned from the step's start by the step's rotation
+    vector ``phi + dphi``."""
+    dphip = dphip - lam * (Ip * n)
+    dphic = dphic + lam * (Ic * n)
+    return turned(q0p, phip + dphip), turned(q0c, phic + dphic), dphip, dphic
 
 
 @wp.kernel
@@ -134,6 +162,12 @@ def solve_hinges(
             fc = wp.transform_get_rotation(hinge_X_c[j])
             dxp = wp.vec3(0.0)
             dxc = wp.vec3(0.0)
+            # the step's rotation vector so far (the free turn and the corrections of earlier hinges) and this
+            # hinge's corrections: each turn sets the orientation from the step's start anew
+            q0p = wp.transform_get_rotation(body_q_prev[bp])
+            q0c = wp.transform_get_rotation(body_q_prev[bc])
+            phip = wp.spatial_top(body_qd[bp]) * dt + body_dphi[bp]
+            phic = wp.spatial_top(body_qd[bc]) * dt + body_dphi[bc]
             dphip = wp.vec3(0.0)
             dphic = wp.vec3(0.0)
 
@@ -160,12 +194,10 @@ def solve_hinges(
                     dxc = mc * imp
                     xp = xp + dxp
                     xc = xc + dxc
-                    turn_p = -(Ip * wp.cross(rp, imp))
-                    turn_c = Ic * wp.cross(rc, imp)
-                    dphip = dphip + turn_p
-                    dphic = dphic + turn_c
-                    qp = rotate_by(qp, turn_p)
-                    qc = rotate_by(qc, turn_c)
+                    dphip = dphip - Ip * wp.cross(rp, imp)
+                    dphic = dphic + Ic * wp.cross(rc, imp)
+                    qp = turned(q0p, phip + dphip)
+                    qc = turned(q0c, phic + dphic)
 
             # 2. hinge axes aligned: turn the child's axis onto the parent's
             axis = hinge_axis[j]
@@ -178,7 +210,7 @@ def solve_hinges(
                 angle = wp.atan2(s, wp.dot(ac, ap))
                 w = wp.dot(nrm, Ip * nrm) + wp.dot(nrm, Ic * nrm)
                 if w > 0.0:
-                    qp, qc, dphip, dphic = turn_pair(qp, qc, dphip, dphic, Ip, Ic, nrm, angle / w)
+                    qp, qc, dphip, dphic = turn_pair(q0p, q0c, phip, phic, dphip, dphic, Ip, Ic, nrm, angle / w)
 
             # 3. hard limits (soft ones are torques, see the module docstring), about the axis at the step's start
             ap = wp.quat_rotate(wp.transform_get_rotation(body_q_prev[bp]) * fp, axis)
@@ -201,7 +233,7 @@ def solve_hinges(
                         hinge_lambda[j] = lam + dlam
                         corr = dlam
                 if corr != 0.0:
-                    qp, qc, dphip, dphic = turn_pair(qp, qc, dphip, dphic, Ip, Ic, ap, corr)
+                    qp, qc, dphip, dphic = turn_pair(q0p, q0c, phip, phic, dphip, dphic, Ip, Ic, ap, corr)
 
             body_q[bp] = wp.transform(xp - wp.quat_rotate(qp, cp), qp)
             body_q[bc] = wp.transform(xc - wp.quat_rotate(qc, cc), qc)

@@ -273,6 +273,49 @@ def test_the_angular_velocity_does_not_carry_the_rounding_of_the_orientation(dev
     assert np.abs(coarse - fine).max() < 2e-3
 
 
+def test_the_angular_velocity_makes_the_steps_turn(device):
+    # XPBD's velocity is the pose change over the step; for the orientation: the angular velocity that, integrated
+    # as warp.sim's integrator does (normalize(q + dt/2 [w, 0] q)), turns the start orientation into the end one.
+    # The child spins at 100 rad/s about the hinge axis and 30 rad/s about x, against the hinge, so the projection
+    # turns both bodies by ~0.025 rad about x while they spin (the x spin ends shared, 15 rad/s each)
+    world = pair(device)
+    world.state.body_qd.assign(np.array([[0, 0, 0, 0, 0, 0], [30.0, 0, 100.0, 0, 0, 0]], dtype=np.float32))
+    q0 = world.state.body_q.numpy()[:, 3:].astype(np.float64)
+    world.step(DT)
+    q1 = world.state.body_q.numpy()[:, 3:].astype(np.float64)
+    w1 = world.state.body_qd.numpy()[:, :3].astype(np.float64)
+    assert abs(w1[0, 0]) > 5.0  # the parent was turned about x by the projection alone: it started at rest
+    for b in range(2):
+        turned = q0[b] + 0.5 * DT * qmul([*w1[b], 0.0], q0[b])
+        turned /= np.linalg.norm(turned)
+        # measured: 4e-8 (float32 rounding of unit quaternions); 0.2.0, which composed the corrections onto the
+        # turn but added them to the velocity (leaving out their commutator with the spin), missed by 4e-4
+        assert np.abs(turned - q1[b]).max() < 1e-6, b
+
+
+def test_a_frog_with_stiff_short_muscles_stays_finite_under_bang_bang_commands(device):
+    # the muscles at the corner of the reproduction's evolved ranges (k = 100 1/m, natural length 0.8 of the scene's)
+    # under random 0/1 commands, at the CPU budget's 1.25-ms step: the light foot and fin spin fast while the
+    # hinges correct them hard. Measured: 0 of 16 copies fail (NaN or faster than 50 m/s); with 0.2.0's orientation
+    # update (the corrections composed onto the turn, the velocity from their sum) 16 of 16 did, 35 of 40 over 2 s
+    import dataclasses
+
+    from warp_animats.rollout import Evaluator
+    from warp_animats.run import scene_with_episode, scene_with_step_multiplied
+    from warp_animats.scene import load_scene
+
+    scene = scene_with_episode(scene_with_step_multiplied(load_scene("frog"), 2), 2.0)
+    muscles = [dataclasses.replace(m, stiffness=100.0, rest_length_scale=0.8) for m in scene.muscles]
+    scene = dataclasses.replace(scene, muscles=tuple(muscles))
+    n = 16
+    ev = Evaluator(scene, capacity=n, device=device)
+    steps = scene.simulation.control_steps
+    commands = np.random.default_rng(0).integers(0, 2, size=(steps + 1, n, ev.shape.n_outputs)).astype(np.float32)
+    res = ev.evaluate_open_loop(lambda t: commands[round(t / scene.simulation.control_dt)], count=n)
+    assert res.failed_count == 0
+    assert np.all(np.isfinite(res.fitness))
+
+
 def test_an_assigned_twist_discards_the_history(device):
     def make():
         stop = dict(limit_lower=-0.01, limit_upper=0.01, limit_ke=0.01, limit_kd=5e-5)
