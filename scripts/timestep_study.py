@@ -37,9 +37,12 @@ def main(argv=None) -> int:
 
     wp.config.quiet = True
     from warp_animats.rollout import Evaluator
-    from warp_animats.scene import load_scene
+    from warp_animats.scene import SceneError, load_scene
 
-    base = load_scene(args.scene)
+    try:
+        base = load_scene(args.scene)
+    except (SceneError, ValueError) as err:
+        p.error(f"--scene: {err}")
     no = base.n_outputs
 
     def wave(t):
@@ -47,6 +50,20 @@ def main(argv=None) -> int:
             [[0.5 + args.amplitude * np.sin(2 * np.pi * args.frequency * t - k * args.lag) for k in range(no)]]
         )
 
+    # every step's model is built (and its stability checked) before any runs, so that a step too coarse for the
+    # scene is refused without losing the others' results
+    evaluators = []
+    for dt in args.dts:
+        if not dt > 0.0:
+            p.error(f"--dts: every time step must be positive, got {dt!r}")
+        sub = max(1, round(args.control_dt / dt))
+        sim = dataclasses.replace(base.simulation, dt=dt, substeps=sub, episode_seconds=args.seconds)
+        if args.iterations is not None:
+            sim = dataclasses.replace(sim, joint_iterations=args.iterations)
+        try:
+            evaluators.append((dt, sub, Evaluator(dataclasses.replace(base, simulation=sim), capacity=1, device="cpu")))
+        except ValueError as err:
+            p.error(f"--dts {dt:g}: {err}; leave that step out")
     curves = {}
     print(
         f"{args.scene}: open-loop wave a={args.amplitude}, f={args.frequency} Hz, lag={args.lag} rad; "
@@ -57,12 +74,7 @@ def main(argv=None) -> int:
         f"{'|dF|/F vs dt/4':>15}"
     )
     rows = []
-    for dt in args.dts:
-        sub = max(1, round(args.control_dt / dt))
-        sim = dataclasses.replace(base.simulation, dt=dt, substeps=sub, episode_seconds=args.seconds)
-        if args.iterations is not None:
-            sim = dataclasses.replace(sim, joint_iterations=args.iterations)
-        ev = Evaluator(dataclasses.replace(base, simulation=sim), capacity=1, device="cpu")
+    for dt, sub, ev in evaluators:
         res = ev.evaluate_open_loop(wave, record=[0])
         curves[dt] = res.recording.distance[:, 0]
         rows.append((dt, sub, res.fitness[0], res.final_distance[0]))

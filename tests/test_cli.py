@@ -454,6 +454,25 @@ def test_frog_strokes_refuses_a_json_file_in_a_missing_folder_before_swimming(tm
     assert f"--json {tmp_path / 'no' / 'strokes.json'}: folder" in err and "does not exist" in err
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--dts", "0.00125", "0"], "--dts: every time step must be positive, got 0.0"),
+        # 5 ms is too coarse for the explicit drive's 0.02 N m/rad: refused with the hinge and the bound
+        (
+            ["--scene", str(ROOT / "docs/experiments/scenes/plate_fish_direct_explicit.toml"), "--dts", "0.005"],
+            "--dts 0.005: scene 'plate_fish_direct': hinge 'j1'",
+        ),
+    ],
+)
+def test_timestep_study_refuses_a_step_before_running_any(argv, message, capsys):
+    timestep_study = load_script("timestep_study")
+    with pytest.raises(SystemExit):
+        timestep_study.main(argv)
+    out = capsys.readouterr()
+    assert message in out.err and out.out == ""  # nothing ran
+
+
 def test_compare_reports_writes_every_runs_value_and_a_figure(tmp_path, capsys):
     compare_reports = load_script("compare_reports")
     small = write_report(tmp_path / "pop10", 10, [0.1, 0.2])
