@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 from pathlib import Path
 
@@ -210,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, c in out["correlation"].items():
         print(f"  {name:<{width}}  rho = {c['rho']:+.2f}  p = {c['p']:.3f}  ({c['runs']} runs)")
     if args.json is not None:
-        out["command"] = "python scripts/compare_reports.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        out["command"] = shlex.join(["python", "scripts/compare_reports.py", *(sys.argv[1:] if argv is None else argv)])
         out["permutations"], out["seed"] = args.permutations, args.seed
         # a run without the measure is written as null
         args.json.write_text(json.dumps(json_safe(out), indent=1) + "\n")
