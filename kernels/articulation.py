@@ -46,10 +46,10 @@ Measured at the CPU budget's 1.25-ms step: random networks of the frog with evol
 commands with every muscle at k = 100 1/m and 0.8 of its natural length, 35 of 40 with 0.2.0, none now
 (``tests/test_timestep.py``); 0.1.0's evolution runs lost 0.07 % of their evaluations, 0.2.0's 2-4 %. The
 convergence figures above are unchanged (muscle fish 12.6 %, 3.2 %, 0.80 %; the direct fish's explicit drive 6.8 %,
-1.8 %, 0.44 % at 2.5, 1.25 and 0.625 ms). What still fails is the muscles' damping ``u b dl/dt``: explicit, it
-needs ``u b dt`` well below the effective mass along the muscle, which a foot or fin of a few grams and ``b = 2``
-s/m exceed at 1.25 ms (every muscle at b = 2 s/m, k = 100 1/m and 0.8 of its length: 16 of 40 copies
-fail; at the scene's k and length: 2 of 40).
+1.8 %, 0.44 % at 2.5, 1.25 and 0.625 ms). What still fails is the top of the evolved muscle damping: under random
+0/1 commands at 1.25 ms with every muscle at damping b (the scene's k and length), 0 of 40 copies fail up to b = 1
+s/m, 2 at 1.5 and 2, 9 at 3; the explicit damping's hinge-level bound (``u b r^2 dt / I`` with the inertia of the
+two sides about the hinge) reads only 0.2 at the ankle at b = 1.5, so it is not that bound alone.
 """
 
 import warp as wp
