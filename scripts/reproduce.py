@@ -1369,6 +1369,13 @@ def code_version_note(results: dict) -> list[str]:
     ]
 
 
+def failed_evaluations(runs_e: list) -> str:
+    """Failed evaluations over an experiment's runs, with their share of all its evaluations: "27 (0.36 %)"."""
+    failed = sum(r["summary"]["failed_copies"] for r in runs_e)
+    total = sum(r["summary"]["evaluations"] for r in runs_e)
+    return f"{failed} ({100 * failed / total:.2g} %)" if total else ""
+
+
 def report(results: dict) -> str:
     s = results["settings"]
     runs, agg, base, ver = results["runs"], results["aggregate"], results["baselines"], results["verdicts"]
@@ -1399,6 +1406,7 @@ def report(results: dict) -> str:
                 b["episode_seconds"],
                 f"{experiment_scene(e, s).simulation.dt * 1e3:g}",
                 len(r),
+                failed_evaluations(r),
                 f"{wall / 60:.1f}",
             ]
         )
@@ -1414,13 +1422,16 @@ def report(results: dict) -> str:
             "episode (s)",
             "physics step (ms)",
             "runs",
+            "failed evaluations, all seeds",
             "evolution wall time, all seeds (min)",
         ],
         rows,
     )
     L += [
         f"Total evolution wall time {results['timing']['evolution_minutes']:.1f} min; baselines "
-        f"{results['timing']['baseline_minutes']:.1f} min (cached after the first call). "
+        f"{results['timing']['baseline_minutes']:.1f} min (cached after the first call). A failed evaluation is a "
+        "copy whose state turned NaN or left the sane range of speed and distance (`warp_animats/rollout.py`); ESP "
+        "counts it as the worst fitness. "
         "Measures (`warp_animats/analysis.py`): the first "
         f"{results['analysis']['transient_s']} s are a transient and left out; oscillation and stroke measures use the "
         f"swimming phase, from then until the animat first comes within {results['analysis']['arrival_fraction']} of "

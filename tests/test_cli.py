@@ -412,6 +412,14 @@ def test_the_frog_joint_range_verdict_counts_seeds_whose_every_joint_sweeps_half
     assert reproduce.verdicts(runs, {})["frog_joint_range"]["verdict"] == "does not hold"
 
 
+def test_a_report_counts_the_failed_evaluations_of_an_experiments_runs():
+    reproduce = load_reproduce()
+    runs = [{"summary": {"failed_copies": f, "evaluations": 1500}} for f in (16, 11, 0)]
+    assert reproduce.failed_evaluations(runs) == "27 (0.6 %)"
+    assert reproduce.failed_evaluations(runs[2:]) == "0 (0 %)"
+    assert reproduce.failed_evaluations([]) == ""
+
+
 def write_report(folder: Path, subpop: int, knee: list[float]) -> Path:
     """A reproduce.py --docs folder of frog runs with the given knee range fractions."""
     runs = [
