@@ -179,12 +179,8 @@ def solve_hinges(
             if c > 1.0e-9:
                 nrm = d / c
                 # lever arms at the start of the step (SHAKE): the impulse's direction must not follow the iterate
-                rp = wp.quat_rotate(
-                    wp.transform_get_rotation(body_q_prev[bp]), wp.transform_get_translation(hinge_X_p[j]) - cp
-                )
-                rc = wp.quat_rotate(
-                    wp.transform_get_rotation(body_q_prev[bc]), wp.transform_get_translation(hinge_X_c[j]) - cc
-                )
+                rp = wp.quat_rotate(q0p, wp.transform_get_translation(hinge_X_p[j]) - cp)
+                rc = wp.quat_rotate(q0c, wp.transform_get_translation(hinge_X_c[j]) - cc)
                 rpn = wp.cross(rp, nrm)
                 rcn = wp.cross(rc, nrm)
                 w = mp + mc + wp.dot(rpn, Ip * rpn) + wp.dot(rcn, Ic * rcn)
@@ -213,7 +209,7 @@ def solve_hinges(
                     qp, qc, dphip, dphic = turn_pair(q0p, q0c, phip, phic, dphip, dphic, Ip, Ic, nrm, angle / w)
 
             # 3. hard limits (soft ones are torques, see the module docstring), about the axis at the step's start
-            ap = wp.quat_rotate(wp.transform_get_rotation(body_q_prev[bp]) * fp, axis)
+            ap = wp.quat_rotate(q0p * fp, axis)
             w = wp.dot(ap, Ip * ap) + wp.dot(ap, Ic * ap)
             if w > 0.0:
                 theta = hinge_angle_of(qp, qc, fp, fc, axis)
