@@ -131,14 +131,12 @@ def compare(
 def plot_comparison(path: Path, out: dict) -> Path:
     """Each measure of ``out`` (from :func:`compare`) against the setting: one panel per measure, every run a dot
     (NaN runs left out), each report's mean with its standard deviation as an error bar, rho and p in the title."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from warp_animats.figures import new_figure
 
     names = list(out["correlation"])
     cols = min(len(names), 4)
     rows = math.ceil(len(names) / cols)
-    fig = Figure(figsize=(3.2 * cols, 2.8 * rows), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = new_figure(3.2 * cols, 2.8 * rows)
     by = out["by"]
     settings = np.array([r[by] for r in out["reports"]])
     # a log axis when the settings span a factor of 4 or more (population sizes 10, 30, 60, 120)

@@ -984,12 +984,9 @@ def majority_verdict(meeting: int, seeds: int) -> str:
 
 
 def _figure(width, height):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from warp_animats.figures import new_figure
 
-    fig = Figure(figsize=(width, height), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
+    return new_figure(width, height)
 
 
 def fixed_start_fitness(run) -> float:

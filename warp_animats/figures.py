@@ -303,14 +303,20 @@ def write_figures(
 # helpers
 
 
-def _new_figure(name: str):
-    """A figure of the fixed size of ``name`` on an Agg canvas (no pyplot: no global state, no GUI backend)."""
+def new_figure(width: float, height: float):
+    """A ``width`` x ``height``-inch figure on an Agg canvas, constrained layout (no pyplot: no global state, no GUI
+    backend); for the scripts' figures too."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=FIGURE_INCHES[name], dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
+
+
+def _new_figure(name: str):
+    """A figure of the fixed size of ``name``."""
+    return new_figure(*FIGURE_INCHES[name])
 
 
 def _figure(name: str):
