@@ -802,6 +802,46 @@ def stats(values) -> dict:
     }
 
 
+def sign_test_p(above: int, n: int) -> float:
+    """One-sided sign test: the chance of ``above`` or more of ``n`` seeds above 1 were each as likely below.
+
+    The exact binomial tail P(X >= above) for X ~ Binomial(n, 1/2); it assumes nothing of the ratios' spread, which
+    over these chaotic swims is wide and skewed (a few seeds carry the mean).
+    """
+    if n <= 0:
+        return math.nan
+    return sum(math.comb(n, i) for i in range(above, n + 1)) / 2.0**n
+
+
+def rank_sum_p(a, b) -> float:
+    """One-sided exact Mann-Whitney test: the chance that ``a`` ranks this far above ``b`` were both one population.
+
+    ``U`` counts the pairs (a_i, b_j) with a_i > b_j (a tie counts half); the p-value is P(U >= U observed) over
+    all C(m + n, m) equally likely orderings, counted exactly (the null distribution assumes no ties, which the
+    float amplitudes make rare). Unlike the sign test it does not pair seed k of one fish with seed k of the other,
+    which share nothing but the number.
+    """
+    a = [float(x) for x in a if x is not None and math.isfinite(x)]
+    b = [float(x) for x in b if x is not None and math.isfinite(x)]
+    m, n = len(a), len(b)
+    if m == 0 or n == 0:
+        return math.nan
+    u = sum((x > y) + 0.5 * (x == y) for x in a for y in b)
+    # counts[j][k]: orderings of i values of a and j of b with U = k, built up one a at a time; the largest of
+    # i a's and j b's is either an a (above all j b's: U += j) or a b (U unchanged)
+    counts = [[1] for _ in range(n + 1)]
+    for _i in range(1, m + 1):
+        row = [[1]]
+        for j in range(1, n + 1):
+            ways = [0] * j + counts[j]  # an a on top: i - 1 a's and j b's below it, U shifted by j
+            for k, c in enumerate(row[j - 1]):  # a b on top: i a's and j - 1 b's below it
+                ways[k] += c
+            row.append(ways)
+        counts = row
+    dist = counts[n]
+    return sum(c for k, c in enumerate(dist) if k >= u - 1e-9) / math.comb(m + n, m)
+
+
 SWIM_KEYS = (
     "fitness",
     "mean_distance",
@@ -896,6 +936,10 @@ def verdicts(runs: dict, base: dict) -> dict:
             st = stats(per)
             st["per_seed"] = dict(zip([str(s) for s in seeds], per))
             st["above_1"] = int(sum(p > 1.0 for p in per))
+            st["sign_test_p"] = sign_test_p(st["above_1"], len(per))
+            st["rank_sum_p"] = rank_sum_p(
+                [r[key] for r in by_seed["muscle_fish"].values()], [r[key] for r in by_seed["direct_fish"].values()]
+            )
             st["geometric_mean"] = float(np.exp(np.mean(np.log(per)))) if per else math.nan
             ratios[key] = st
         r = ratios["body_amplitude_deg"]
@@ -1548,11 +1592,32 @@ def report(results: dict) -> str:
                     fmt(r["min"]),
                     fmt(r["max"]),
                     f"{r['above_1']} / {r['n']}",
+                    fmt(r["sign_test_p"]),
+                    fmt(r["rank_sum_p"]),
                     ", ".join(fmt(v) for v in r["per_seed"].values()),
                 ]
             )
-        L += table(["amplitude", "ratio mean ± std", "geometric mean", "min", "max", "seeds > 1", "per seed"], rows)
-        L += [f"Criterion: {c['criterion']}. **Verdict: {c['verdict']}.**", ""]
+        L += table(
+            [
+                "amplitude",
+                "ratio mean ± std",
+                "geometric mean",
+                "min",
+                "max",
+                "seeds > 1",
+                "sign test p",
+                "rank-sum p",
+                "per seed",
+            ],
+            rows,
+        )
+        L += [
+            f"Criterion: {c['criterion']}. **Verdict: {c['verdict']}.** Beside the criterion, not in it: sign test "
+            "p, the one-sided chance of so many seeds above 1 were each ratio as likely below 1 (exact binomial); "
+            "rank-sum p, the one-sided chance that the muscle fish's amplitudes rank this far above the direct "
+            "fish's were both one population (exact Mann-Whitney, every run of each fish, unpaired).",
+            "",
+        ]
 
     fish = [e for e in FISH if e in agg and e in base]
     if fish:

@@ -422,6 +422,120 @@ def test_the_frog_joint_range_verdict_counts_seeds_whose_every_joint_sweeps_half
     assert reproduce.verdicts(runs, {})["frog_joint_range"]["verdict"] == "does not hold"
 
 
+def fish_run(seed: int, amplitude_deg: float) -> dict:
+    """A fish run entry of a reproduction whose every oscillation amplitude is ``amplitude_deg``."""
+    keys = ("body_amplitude_deg", "hinge_amplitude_mean_deg", "tail_amplitude_deg", "body_amplitude_whole_deg")
+    return {"seed": seed, "measures": {"oscillation": dict.fromkeys(keys, amplitude_deg)}}
+
+
+def test_the_claim1_ratios_carry_an_exact_one_sided_sign_test():
+    reproduce = load_reproduce()
+    # the binomial tails quoted for ten seeds: 8 of 10 above 1 is 56/1024, 10 of 10 is 1/1024
+    assert reproduce.sign_test_p(8, 10) == 56 / 1024
+    assert reproduce.sign_test_p(10, 10) == 1 / 1024
+    assert reproduce.sign_test_p(0, 5) == 1.0
+    assert math.isnan(reproduce.sign_test_p(0, 0))
+    # four seeds, three with the muscle fish oscillating more; seed 9 has no direct fish and is left out
+    muscle = [fish_run(s, a) for s, a in ((0, 20.0), (1, 30.0), (2, 10.0), (3, 40.0), (9, 50.0))]
+    direct = [fish_run(s, 20.0 if s != 0 else 10.0) for s in range(4)]
+    r = reproduce.verdicts({"muscle_fish": muscle, "direct_fish": direct}, {})["claim1"]["ratios"]["body_amplitude_deg"]
+    assert (r["n"], r["above_1"]) == (4, 3)
+    assert r["sign_test_p"] == 5 / 16
+    assert list(r["per_seed"]) == ["0", "1", "2", "3"]
+    # the rank-sum test is unpaired and reads every run: muscle 10, 20, 30, 40, 50 against direct 10, 20, 20, 20
+    assert r["rank_sum_p"] == reproduce.rank_sum_p([10.0, 20.0, 30.0, 40.0, 50.0], [10.0, 20.0, 20.0, 20.0])
+
+
+def test_the_rank_sum_p_value_is_the_exact_tail_over_every_ordering():
+    reproduce = load_reproduce()
+    rng = np.random.default_rng(3)
+    for m, n in ((1, 1), (3, 4), (5, 2), (4, 6)):
+        a, b = rng.normal(0.3, 1.0, m), rng.normal(0.0, 1.0, n)
+        u = sum(x > y for x in a for y in b)
+        # brute force: every way of choosing which ranks of the pooled sample are a's
+        tail = 0
+        for ranks in itertools.combinations(range(m + n), m):
+            chosen = set(ranks)
+            below = 0
+            u_k = 0
+            for r in range(m + n):
+                if r in chosen:
+                    u_k += below
+                else:
+                    below += 1
+            tail += u_k >= u
+        assert reproduce.rank_sum_p(a, b) == tail / math.comb(m + n, m)
+    # complete separation over ten runs each: 1 / C(20, 10); reversed: every ordering has U >= 0
+    assert reproduce.rank_sum_p(np.arange(10.0) + 10, np.arange(10.0)) == 1 / math.comb(20, 10)
+    assert reproduce.rank_sum_p(np.arange(10.0), np.arange(10.0) + 10) == 1.0
+    assert math.isnan(reproduce.rank_sum_p([], [1.0])) and math.isnan(reproduce.rank_sum_p([1.0, math.nan], [math.nan]))
+
+
+def fish_report(folder, version: str, amplitudes: dict, *, generations: int = 20, wave: float = 275.0):
+    """A reproduce.py --docs folder holding fish runs with the given body amplitudes per experiment and seed."""
+    budget = {"generations": generations, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0}
+    results = {
+        "versions": {"warp_animats": version},
+        "settings": {
+            "scene_step": True,
+            "heading_jitter_deg": 0.0,
+            "muscle_genes": None,
+            "device": "cpu",
+            "budget": {"muscle_fish": budget, "direct_fish": budget},
+        },
+        "runs": {e: [fish_run(s, a) for s, a in by_seed.items()] for e, by_seed in amplitudes.items()},
+        "baselines": {e: {"wave": {"best_fitness": wave}} for e in amplitudes},
+    }
+    folder.mkdir()
+    (folder / "results.json").write_text(json.dumps(results))
+    return folder
+
+
+def test_pool_claim1_tests_claim1_over_the_runs_of_several_reports(tmp_path, capsys):
+    pool_claim1 = load_script("pool_claim1")
+    a = fish_report(tmp_path / "a", "0.2.0", {"muscle_fish": {0: 30.0, 1: 20.0}, "direct_fish": {0: 10.0, 1: 10.0}})
+    b = fish_report(tmp_path / "b", "0.2.1", {"muscle_fish": {0: 5.0, 1: 40.0}, "direct_fish": {0: 10.0, 1: 20.0}})
+    out = pool_claim1.pool([a, b])
+    r = out["claim1"]["ratios"]["body_amplitude_deg"]
+    # seed 0 of a and seed 0 of b are two run pairs: ratios 3, 2, 0.5, 2
+    assert r["per_seed"] == {f"{a}#0": 3.0, f"{a}#1": 2.0, f"{b}#0": 0.5, f"{b}#1": 2.0}
+    assert (r["n"], r["above_1"], r["sign_test_p"]) == (4, 3, 5 / 16)
+    assert out["amplitudes"]["muscle_fish"]["body_amplitude_deg"]["mean"] == 23.75
+    assert [row["version"] for row in out["reports"]] == ["0.2.0", "0.2.1"]
+    # with two reports each one's runs against the other's: one two-sided p per fish and amplitude, the same both ways
+    agree = out["agreement"]
+    reproduce = load_reproduce()
+    expected = 2 * min(reproduce.rank_sum_p([30.0, 20.0], [5.0, 40.0]), reproduce.rank_sum_p([5.0, 40.0], [30.0, 20.0]))
+    assert agree[str(a)]["muscle_fish"]["body_amplitude_deg"] == agree[str(b)]["muscle_fish"]["body_amplitude_deg"]
+    assert agree[str(a)]["muscle_fish"]["body_amplitude_deg"] == min(1.0, expected)
+    table = tmp_path / "pool.json"
+    assert pool_claim1.main([str(a), str(b), "--json", str(table)]) == 0
+    printed = capsys.readouterr().out
+    assert "3 / 4 above 1" in printed and "best open-loop wave fitness: muscle_fish 275.00" in printed
+    assert json.loads(table.read_text())["command"].startswith("python scripts/pool_claim1.py")
+
+
+def test_pool_claim1_refuses_reports_it_cannot_pool_and_says_why(tmp_path):
+    pool_claim1 = load_script("pool_claim1")
+    fish = {"muscle_fish": {0: 30.0}, "direct_fish": {0: 10.0}}
+    a = fish_report(tmp_path / "a", "0.2.1", fish)
+    twin = fish_report(tmp_path / "twin", "0.2.1", fish)
+    longer = fish_report(tmp_path / "longer", "0.2.0", fish, generations=50)
+    only_muscle = fish_report(tmp_path / "only_muscle", "0.2.0", {"muscle_fish": {0: 30.0}})
+    cases = (
+        ([a, twin], "muscle_fish seed 0 is also in"),
+        ([a, longer], "setting budget.muscle_fish.generations = 50 differs"),
+        ([a, only_muscle], "no runs of direct_fish"),
+        ([a, tmp_path / "none"], "no results.json"),
+        ([a, tmp_path / "a"], "given twice"),
+    )
+    for folders, message in cases:
+        with pytest.raises(SystemExit, match=message):
+            pool_claim1.main([str(f) for f in folders])
+    with pytest.raises(SystemExit, match="does not exist"):
+        pool_claim1.main([str(a), "--json", str(tmp_path / "no" / "pool.json")])
+
+
 def test_a_report_counts_the_failed_evaluations_of_an_experiments_runs():
     reproduce = load_reproduce()
     runs = [{"summary": {"failed_copies": f, "evaluations": 1500}} for f in (16, 11, 0)]

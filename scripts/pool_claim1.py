@@ -1,0 +1,200 @@
+"""Pool the fish of several reproductions run with the same settings into one test of claim 1.
+
+    python scripts/pool_claim1.py docs/experiments/scenestep-v2 docs/experiments/scenestep-v021-10seeds
+
+Each folder is a ``--docs`` folder of ``scripts/reproduce.py`` (its ``results.json``) with runs of both fish. The
+runs of all of them are pooled, each keyed by its report and seed, and claim 1 is tested over the pool exactly as a
+report tests it (``reproduce.verdicts``: the per-seed ratios muscle fish / direct fish, the criterion mean - std >
+1, the sign test and the unpaired rank-sum test). Pooling needs the settings that shape a run to agree (the step,
+the jitter, the scenes, the evolved muscle genes, each fish's budget): it refuses reports that differ in one, and
+two reports of the same code version and device that share a seed (the same run twice), and names which. Reports
+of other code versions may be pooled: the script prints each one's version and the fitness of its best open-loop
+wave, the same fixed controller in every report, so that a reader sees whether their physics agree, and for each
+fish and amplitude a two-sided rank-sum test of each report's runs against the others' (whether the reports sample
+one population).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import shlex
+import sys
+from pathlib import Path
+
+from warp_animats.jsonsafe import json_safe
+
+#: What a report's ``settings`` must agree in for its fish to be pooled with another's (besides each fish's budget).
+POOLED_SETTINGS = ("scene_step", "heading_jitter_deg", "muscle_genes")
+
+#: The amplitudes whose ratio claim 1 reads, with the labels the reports give them and a short one.
+AMPLITUDES = (
+    ("body_amplitude_deg", "body oscillation (mean plate angle)", "body"),
+    ("tail_amplitude_deg", "tail plate angle", "tail"),
+    ("hinge_amplitude_mean_deg", "mean hinge angle", "hinges"),
+    ("body_amplitude_whole_deg", "body oscillation, whole steady window", "whole window"),
+)
+
+
+class PoolError(ValueError):
+    """Reports that cannot be pooled; the message names the folder and the setting."""
+
+
+def load_reproduce():
+    """``scripts/reproduce.py`` as a module: its verdicts are the ones pooled here."""
+    spec = importlib.util.spec_from_file_location("reproduce", Path(__file__).with_name("reproduce.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def shaping_settings(results: dict, fish: tuple[str, ...]) -> dict:
+    """The settings of one report that shape its fish runs, as one comparable dict."""
+    s = results["settings"]
+    out = {k: s.get(k) for k in POOLED_SETTINGS}
+    scenes = s.get("scenes") or {}  # reports before 0.2.0 have no "scenes": the shipped scenes
+    for e in fish:
+        out[f"scenes.{e}"] = scenes.get(e)
+        for k, v in s["budget"][e].items():
+            out[f"budget.{e}.{k}"] = v
+    return out
+
+
+def load_reports(folders: list[Path], fish: tuple[str, ...]) -> list[dict]:
+    """Each folder's results, checked to hold runs of both fish and to agree with the first in what shapes them."""
+    if len({Path(f).resolve() for f in folders}) != len(folders):
+        raise PoolError("a folder is given twice (each report's runs may be pooled once)")
+    reports = []
+    for folder in folders:
+        path = Path(folder) / "results.json"
+        if not path.is_file():
+            raise PoolError(f"{folder}: no results.json (give a --docs folder of scripts/reproduce.py)")
+        results = json.loads(path.read_text())
+        missing = [e for e in fish if not results.get("runs", {}).get(e)]
+        if missing:
+            raise PoolError(f"{folder}: no runs of {', '.join(missing)} (claim 1 needs both fish in every report)")
+        reports.append({"folder": str(folder), "results": results, "settings": shaping_settings(results, fish)})
+    seen = {}
+    for rep in reports:
+        res = rep["results"]
+        # reproduce.py is deterministic: one version on one device evolves the same run from the same seed
+        maker = (res.get("versions", {}).get("warp_animats"), res["settings"].get("device"))
+        for e in fish:
+            for r in res["runs"][e]:
+                other = seen.setdefault((maker, e, r["seed"]), rep["folder"])
+                if other != rep["folder"]:
+                    raise PoolError(
+                        f"{rep['folder']}: {e} seed {r['seed']} is also in {other}, made by the same code version "
+                        f"on the same device, so it is the same run; pool reports with other seeds or versions"
+                    )
+    first = reports[0]
+    for rep in reports[1:]:
+        for key, value in first["settings"].items():
+            if rep["settings"].get(key) != value:
+                raise PoolError(
+                    f"{rep['folder']}: setting {key} = {rep['settings'].get(key)!r} differs from {first['folder']}'s "
+                    f"{value!r}; pool only reports run with the same settings (compare_reports.py compares others)"
+                )
+    return reports
+
+
+def pool(folders: list[Path]) -> dict:
+    """Claim 1 over the fish runs of all ``folders``, with what each report brought to the pool."""
+    reproduce = load_reproduce()
+    fish = reproduce.FISH
+    reports = load_reports(folders, fish)
+    runs = {e: [] for e in fish}
+    rows = []
+    for rep in reports:
+        res = rep["results"]
+        for e in fish:
+            # seed k of one report and seed k of another are different runs: key each by both
+            runs[e] += [r | {"seed": f"{rep['folder']}#{r['seed']}"} for r in res["runs"][e]]
+        base = res.get("baselines", {})
+        rows.append(
+            {
+                "folder": rep["folder"],
+                "version": res.get("versions", {}).get("warp_animats"),
+                "seeds": {e: [r["seed"] for r in res["runs"][e]] for e in fish},
+                "wave_fitness": {e: base.get(e, {}).get("wave", {}).get("best_fitness") for e in fish},
+            }
+        )
+    claim = reproduce.verdicts(runs, {})["claim1"]
+    amplitudes = {
+        e: {k: reproduce.stats([r["measures"]["oscillation"][k] for r in runs[e]]) for k, _, _ in AMPLITUDES}
+        for e in fish
+    }
+    # whether the reports sample one population: each report's runs against all the others', two-sided
+    agreement = {}
+    for i, rep in enumerate(reports):
+        agreement[rep["folder"]] = {}
+        for e in fish:
+            cells = {}
+            for k, _, _ in AMPLITUDES:
+                mine = [r["measures"]["oscillation"][k] for r in rep["results"]["runs"][e]]
+                rest = [
+                    r["measures"]["oscillation"][k]
+                    for j, o in enumerate(reports)
+                    if j != i
+                    for r in o["results"]["runs"][e]
+                ]
+                tails = (reproduce.rank_sum_p(mine, rest), reproduce.rank_sum_p(rest, mine))
+                cells[k] = min(1.0, 2.0 * min(tails))
+            agreement[rep["folder"]][e] = cells
+    return {"reports": rows, "claim1": claim, "amplitudes": amplitudes, "agreement": agreement}
+
+
+def print_pool(out: dict) -> None:
+    for row in out["reports"]:
+        seeds = ", ".join(f"{e} {len(s)}" for e, s in row["seeds"].items())
+        waves = ", ".join(f"{e} {w:.2f}" if w is not None else f"{e} n/a" for e, w in row["wave_fitness"].items())
+        print(f"{row['folder']}: warp_animats {row['version']}; runs: {seeds}; best open-loop wave fitness: {waves}")
+    c = out["claim1"]
+    print("pooled ratio muscle fish / direct fish (per run pair of a report and seed):")
+    for key, label, _ in AMPLITUDES:
+        r = c["ratios"][key]
+        print(
+            f"  {label:<38} {r['mean']:.3f} ± {r['std']:.3f}  geometric mean {r['geometric_mean']:.3f}  "
+            f"{r['above_1']} / {r['n']} above 1  sign test p = {r['sign_test_p']:.4f}  "
+            f"rank-sum p = {r['rank_sum_p']:.4f}"
+        )
+    print("amplitudes (deg), mean ± std over the pooled runs:")
+    for key, label, _ in AMPLITUDES:
+        cells = "  ".join(f"{e} {a[key]['mean']:.1f} ± {a[key]['std']:.1f}" for e, a in out["amplitudes"].items())
+        print(f"  {label:<38} {cells}")
+    print(
+        "agreement of the reports (two-sided rank-sum p, each report's runs against the others'; small: they differ):"
+    )
+    short = {key: name for key, _, name in AMPLITUDES}
+    for folder, by_fish in out["agreement"].items():
+        for e, ps in by_fish.items():
+            print(f"  {folder} {e}: " + ", ".join(f"{short[k]} {p:.3f}" for k, p in ps.items()))
+    print(f"criterion: {c['criterion']}; verdict over the pool: {c['verdict']}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("folders", nargs="+", type=Path, help="--docs folders of scripts/reproduce.py")
+    parser.add_argument("--json", type=Path, help="also write the pooled test, with every run's ratio, to this file")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.json is not None and not args.json.parent.is_dir():
+        raise SystemExit(f"error: --json {args.json}: folder {args.json.parent} does not exist (create it first)")
+    try:
+        out = pool(args.folders)
+    except PoolError as err:
+        raise SystemExit(f"error: {err}") from None
+    print_pool(out)
+    if args.json is not None:
+        out["command"] = shlex.join(["python", "scripts/pool_claim1.py", *(sys.argv[1:] if argv is None else argv)])
+        args.json.write_text(json.dumps(json_safe(out), indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
