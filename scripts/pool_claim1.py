@@ -127,7 +127,7 @@ def pool(folders: list[Path]) -> dict:
     }
     # whether the reports sample one population: each report's runs against all the others', two-sided
     agreement = {}
-    for i, rep in enumerate(reports):
+    for i, rep in enumerate(reports if len(reports) > 1 else []):
         agreement[rep["folder"]] = {}
         for e in fish:
             cells = {}
@@ -163,9 +163,8 @@ def print_pool(out: dict) -> None:
     for key, label, _ in AMPLITUDES:
         cells = "  ".join(f"{e} {a[key]['mean']:.1f} ± {a[key]['std']:.1f}" for e, a in out["amplitudes"].items())
         print(f"  {label:<38} {cells}")
-    print(
-        "agreement of the reports (two-sided rank-sum p, each report's runs against the others'; small: they differ):"
-    )
+    if out["agreement"]:
+        print("agreement of the reports (two-sided rank-sum p, each report's runs against the others'):")
     short = {key: name for key, _, name in AMPLITUDES}
     for folder, by_fish in out["agreement"].items():
         for e, ps in by_fish.items():

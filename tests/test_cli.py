@@ -508,6 +508,9 @@ def test_pool_claim1_tests_claim1_over_the_runs_of_several_reports(tmp_path, cap
     expected = 2 * min(reproduce.rank_sum_p([30.0, 20.0], [5.0, 40.0]), reproduce.rank_sum_p([5.0, 40.0], [30.0, 20.0]))
     assert agree[str(a)]["muscle_fish"]["body_amplitude_deg"] == agree[str(b)]["muscle_fish"]["body_amplitude_deg"]
     assert agree[str(a)]["muscle_fish"]["body_amplitude_deg"] == min(1.0, expected)
+    # one report alone is its own claim-1 table, with nothing to agree with
+    alone = pool_claim1.pool([a])
+    assert alone["agreement"] == {} and alone["claim1"]["ratios"]["body_amplitude_deg"]["n"] == 2
     table = tmp_path / "pool.json"
     assert pool_claim1.main([str(a), str(b), "--json", str(table)]) == 0
     printed = capsys.readouterr().out
