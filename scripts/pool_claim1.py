@@ -28,13 +28,13 @@ from warp_animats.jsonsafe import json_safe
 #: What a report's ``settings`` must agree in for its fish to be pooled with another's (besides each fish's budget).
 POOLED_SETTINGS = ("scene_step", "heading_jitter_deg", "muscle_genes")
 
-#: The amplitudes whose ratio claim 1 reads, with the labels the reports give them and a short one.
-AMPLITUDES = (
-    ("body_amplitude_deg", "body oscillation (mean plate angle)", "body"),
-    ("tail_amplitude_deg", "tail plate angle", "tail"),
-    ("hinge_amplitude_mean_deg", "mean hinge angle", "hinges"),
-    ("body_amplitude_whole_deg", "body oscillation, whole steady window", "whole window"),
-)
+#: Short names of claim 1's amplitudes (``reproduce.CLAIM1_AMPLITUDES``) for the agreement lines.
+SHORT_NAMES = {
+    "body_amplitude_deg": "body",
+    "tail_amplitude_deg": "tail",
+    "hinge_amplitude_mean_deg": "hinges",
+    "body_amplitude_whole_deg": "whole window",
+}
 
 
 class PoolError(ValueError):
@@ -122,7 +122,10 @@ def pool(folders: list[Path]) -> dict:
         )
     claim = reproduce.verdicts(runs, {})["claim1"]
     amplitudes = {
-        e: {k: reproduce.stats([r["measures"]["oscillation"][k] for r in runs[e]]) for k, _, _ in AMPLITUDES}
+        e: {
+            k: reproduce.stats([r["measures"]["oscillation"][k] for r in runs[e]])
+            for k, _ in reproduce.CLAIM1_AMPLITUDES
+        }
         for e in fish
     }
     # whether the reports sample one population: each report's runs against all the others', two-sided
@@ -131,7 +134,7 @@ def pool(folders: list[Path]) -> dict:
         agreement[rep["folder"]] = {}
         for e in fish:
             cells = {}
-            for k, _, _ in AMPLITUDES:
+            for k, _ in reproduce.CLAIM1_AMPLITUDES:
                 mine = [r["measures"]["oscillation"][k] for r in rep["results"]["runs"][e]]
                 rest = [
                     r["measures"]["oscillation"][k]
@@ -142,7 +145,8 @@ def pool(folders: list[Path]) -> dict:
                 tails = (reproduce.rank_sum_p(mine, rest), reproduce.rank_sum_p(rest, mine))
                 cells[k] = min(1.0, 2.0 * min(tails))
             agreement[rep["folder"]][e] = cells
-    return {"reports": rows, "claim1": claim, "amplitudes": amplitudes, "agreement": agreement}
+    labels = dict(reproduce.CLAIM1_AMPLITUDES)
+    return {"reports": rows, "claim1": claim, "amplitudes": amplitudes, "agreement": agreement, "labels": labels}
 
 
 def print_pool(out: dict) -> None:
@@ -152,7 +156,7 @@ def print_pool(out: dict) -> None:
         print(f"{row['folder']}: warp_animats {row['version']}; runs: {seeds}; best open-loop wave fitness: {waves}")
     c = out["claim1"]
     print("pooled ratio muscle fish / direct fish (per run pair of a report and seed):")
-    for key, label, _ in AMPLITUDES:
+    for key, label in out["labels"].items():
         r = c["ratios"][key]
         print(
             f"  {label:<38} {r['mean']:.3f} ± {r['std']:.3f}  geometric mean {r['geometric_mean']:.3f}  "
@@ -160,15 +164,14 @@ def print_pool(out: dict) -> None:
             f"rank-sum p = {r['rank_sum_p']:.4f}"
         )
     print("amplitudes (deg), mean ± std over the pooled runs:")
-    for key, label, _ in AMPLITUDES:
+    for key, label in out["labels"].items():
         cells = "  ".join(f"{e} {a[key]['mean']:.1f} ± {a[key]['std']:.1f}" for e, a in out["amplitudes"].items())
         print(f"  {label:<38} {cells}")
     if out["agreement"]:
         print("agreement of the reports (two-sided rank-sum p, each report's runs against the others'):")
-    short = {key: name for key, _, name in AMPLITUDES}
     for folder, by_fish in out["agreement"].items():
         for e, ps in by_fish.items():
-            print(f"  {folder} {e}: " + ", ".join(f"{short[k]} {p:.3f}" for k, p in ps.items()))
+            print(f"  {folder} {e}: " + ", ".join(f"{SHORT_NAMES[k]} {p:.3f}" for k, p in ps.items()))
     print(f"criterion: {c['criterion']}; verdict over the pool: {c['verdict']}")
 
 

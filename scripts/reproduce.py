@@ -802,6 +802,15 @@ def stats(values) -> dict:
     }
 
 
+#: The oscillation amplitudes whose ratio, muscle fish / direct fish, claim 1 reads, with their table labels.
+CLAIM1_AMPLITUDES = (
+    ("body_amplitude_deg", "body oscillation (mean plate angle)"),
+    ("tail_amplitude_deg", "tail plate angle"),
+    ("hinge_amplitude_mean_deg", "mean hinge angle"),
+    ("body_amplitude_whole_deg", "body oscillation, whole steady window"),
+)
+
+
 def sign_test_p(above: int, n: int) -> float:
     """One-sided sign test: the chance of ``above`` or more of ``n`` seeds above 1 were each as likely below.
 
@@ -926,12 +935,7 @@ def verdicts(runs: dict, base: dict) -> dict:
         by_seed = {e: {r["seed"]: r["measures"]["oscillation"] for r in runs[e]} for e in FISH}
         seeds = sorted(set(by_seed["muscle_fish"]) & set(by_seed["direct_fish"]))
         ratios = {}
-        for key in (
-            "body_amplitude_deg",
-            "hinge_amplitude_mean_deg",
-            "tail_amplitude_deg",
-            "body_amplitude_whole_deg",
-        ):
+        for key, _ in CLAIM1_AMPLITUDES:
             per = [by_seed["muscle_fish"][s][key] / by_seed["direct_fish"][s][key] for s in seeds]
             st = stats(per)
             st["per_seed"] = dict(zip([str(s) for s in seeds], per))
@@ -1577,12 +1581,7 @@ def report(results: dict) -> str:
         c = ver["claim1"]
         L += ["### Claim 1: oscillation ratio, muscle fish ÷ direct fish (per seed)", ""]
         rows = []
-        for k, label in (
-            ("body_amplitude_deg", "body oscillation (mean plate angle)"),
-            ("tail_amplitude_deg", "tail plate angle"),
-            ("hinge_amplitude_mean_deg", "mean hinge angle"),
-            ("body_amplitude_whole_deg", "body oscillation, whole steady window"),
-        ):
+        for k, label in CLAIM1_AMPLITUDES:
             r = c["ratios"][k]
             rows.append(
                 [
