@@ -1,6 +1,6 @@
 """Pool the fish of several reproductions run with the same settings into one test of claim 1.
 
-    python scripts/pool_claim1.py docs/experiments/scenestep-v2 docs/experiments/scenestep-v021-10seeds
+    python scripts/pool_claim1.py docs/experiments/scenestep-v2 docs/experiments/scenestep-v021
 
 Each folder is a ``--docs`` folder of ``scripts/reproduce.py`` (its ``results.json``) with runs of both fish. The
 runs of all of them are pooled, each keyed by its report and seed, and claim 1 is tested over the pool exactly as a
@@ -11,7 +11,8 @@ two reports of the same code version and device that share a seed (the same run 
 of other code versions may be pooled: the script prints each one's version and the fitness of its best open-loop
 wave, the same fixed controller in every report, so that a reader sees whether their physics agree, and for each
 fish and amplitude a two-sided rank-sum test of each report's runs against the others' (whether the reports sample
-one population).
+one population). ``--figure F.png`` draws every run pair's ratio and every run's amplitudes, per report; ``--json
+F.json`` keeps them with the tests.
 """
 
 from __future__ import annotations
@@ -146,7 +147,82 @@ def pool(folders: list[Path]) -> dict:
                 cells[k] = min(1.0, 2.0 * min(tails))
             agreement[rep["folder"]][e] = cells
     labels = dict(reproduce.CLAIM1_AMPLITUDES)
-    return {"reports": rows, "claim1": claim, "amplitudes": amplitudes, "agreement": agreement, "labels": labels}
+    # every run's amplitudes, for the figure and for whoever reads the JSON
+    per_run = {e: {r["seed"]: {k: r["measures"]["oscillation"][k] for k in labels} for r in runs[e]} for e in fish}
+    return {
+        "reports": rows,
+        "claim1": claim,
+        "amplitudes": amplitudes,
+        "per_run": per_run,
+        "agreement": agreement,
+        "labels": labels,
+    }
+
+
+def plot_pool(path: Path, out: dict) -> Path:
+    """Claim 1 over the pool, one column per amplitude: on top each run pair's ratio muscle fish / direct fish (log
+    axis, a column of dots per report, the pool's geometric mean dashed, the tests in the title), below each run's
+    amplitude of both fish per report (dots, mean ± std as an error bar)."""
+    import numpy as np
+    from matplotlib.ticker import FormatStrFormatter, NullFormatter
+
+    from warp_animats.figures import new_figure
+
+    keys = list(out["labels"])
+    folders = [row["folder"] for row in out["reports"]]
+    names = [f"{Path(f).name}\n{row['version']}" for f, row in zip(folders, out["reports"])]
+    colors = {"muscle_fish": "tab:orange", "direct_fish": "tab:blue"}
+    fig = new_figure(3.4 * len(keys), 6.6)
+    axes = fig.subplots(2, len(keys), squeeze=False)
+    # deterministic spread of the dots within a report's column, so that equal values stay visible
+    spread = np.linspace(-0.12, 0.12, 9)
+    for col, key in enumerate(keys):
+        r = out["claim1"]["ratios"][key]
+        ax = axes[0, col]
+        for i, folder in enumerate(folders):
+            v = [x for seed, x in r["per_seed"].items() if seed.rsplit("#", 1)[0] == folder]
+            ax.plot(i + spread[np.arange(len(v)) % len(spread)], v, "o", color="0.3", markersize=4)
+        ax.axhline(1.0, color="black", linewidth=0.8)
+        ax.axhline(r["geometric_mean"], color="tab:red", linestyle="--", linewidth=1, label="pool's geometric mean")
+        ax.set_yscale("log")
+        values = [x for x in r["per_seed"].values() if x > 0]
+        if values:
+            # ticks at 1-2-5 steps within the data, labelled as plain numbers
+            lo, hi = min(min(values), 1.0), max(max(values), 1.0)
+            ticks = [t for t in (0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100) if lo / 2 <= t <= hi * 2]
+            ax.set_yticks(ticks)
+            ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+            ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.set_xticks(range(len(folders)), names, fontsize=7)
+        ax.set_xlim(-0.5, len(folders) - 0.5)
+        ax.set_title(
+            f"{out['labels'][key]}\n{r['above_1']} / {r['n']} above 1\n"
+            f"sign test p = {r['sign_test_p']:.3g}, rank-sum p = {r['rank_sum_p']:.3g}",
+            fontsize=8,
+        )
+        ax.tick_params(labelsize=7)
+        ax = axes[1, col]
+        for e, offset in zip(colors, (-0.18, 0.18)):
+            for i, folder in enumerate(folders):
+                v = np.array([a[key] for seed, a in out["per_run"][e].items() if seed.rsplit("#", 1)[0] == folder])
+                x = i + offset
+                ax.plot(x + spread[np.arange(len(v)) % len(spread)] / 2, v, ".", color=colors[e], markersize=4)
+                if len(v):
+                    std = v.std(ddof=1) if len(v) > 1 else 0.0
+                    label = e.replace("_", " ") if i == 0 else None
+                    ax.errorbar(x, v.mean(), yerr=std, fmt="s", color=colors[e], capsize=3, markersize=5, label=label)
+        ax.set_xticks(range(len(folders)), names, fontsize=7)
+        ax.set_xlim(-0.5, len(folders) - 0.5)
+        ax.set_ylim(bottom=0)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0, 0].set_ylabel("ratio muscle / direct (per run pair)", fontsize=8)
+    axes[1, 0].set_ylabel("amplitude (deg)", fontsize=8)
+    axes[0, 0].legend(fontsize=7)
+    axes[1, 0].legend(fontsize=7)
+    fig.suptitle(f"Claim 1 pooled over {len(folders)} report(s): verdict {out['claim1']['verdict']}", fontsize=9)
+    fig.savefig(path, format="png")
+    return Path(path)
 
 
 def print_pool(out: dict) -> None:
@@ -179,13 +255,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", type=Path, help="--docs folders of scripts/reproduce.py")
     parser.add_argument("--json", type=Path, help="also write the pooled test, with every run's ratio, to this file")
+    parser.add_argument("--figure", type=Path, help="also draw every run's ratios and amplitudes into this PNG file")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.json is not None and not args.json.parent.is_dir():
-        raise SystemExit(f"error: --json {args.json}: folder {args.json.parent} does not exist (create it first)")
+    for option, path in (("--json", args.json), ("--figure", args.figure)):
+        # refused before pooling, so that nothing is computed for an output that cannot be written
+        if path is not None and not path.parent.is_dir():
+            raise SystemExit(f"error: {option} {path}: folder {path.parent} does not exist (create it first)")
     try:
         out = pool(args.folders)
     except PoolError as err:
@@ -195,6 +274,8 @@ def main(argv: list[str] | None = None) -> int:
         out["command"] = shlex.join(["python", "scripts/pool_claim1.py", *(sys.argv[1:] if argv is None else argv)])
         args.json.write_text(json.dumps(json_safe(out), indent=1) + "\n")
         print(f"wrote {args.json}")
+    if args.figure is not None:
+        print(f"wrote {plot_pool(args.figure, out)}")
     return 0
 
 

@@ -511,11 +511,14 @@ def test_pool_claim1_tests_claim1_over_the_runs_of_several_reports(tmp_path, cap
     # one report alone is its own claim-1 table, with nothing to agree with
     alone = pool_claim1.pool([a])
     assert alone["agreement"] == {} and alone["claim1"]["ratios"]["body_amplitude_deg"]["n"] == 2
-    table = tmp_path / "pool.json"
-    assert pool_claim1.main([str(a), str(b), "--json", str(table)]) == 0
+    # every run's amplitudes travel with the pool (the figure draws them), keyed like the ratios
+    assert out["per_run"]["direct_fish"][f"{b}#1"]["body_amplitude_deg"] == 20.0
+    table, figure = tmp_path / "pool.json", tmp_path / "pool.png"
+    assert pool_claim1.main([str(a), str(b), "--json", str(table), "--figure", str(figure)]) == 0
     printed = capsys.readouterr().out
     assert "3 / 4 above 1" in printed and "best open-loop wave fitness: muscle_fish 275.00" in printed
     assert json.loads(table.read_text())["command"].startswith("python scripts/pool_claim1.py")
+    assert figure.read_bytes().startswith(b"\x89PNG") and f"wrote {figure}" in printed
 
 
 def test_pool_claim1_refuses_reports_it_cannot_pool_and_says_why(tmp_path):
@@ -535,8 +538,9 @@ def test_pool_claim1_refuses_reports_it_cannot_pool_and_says_why(tmp_path):
     for folders, message in cases:
         with pytest.raises(SystemExit, match=message):
             pool_claim1.main([str(f) for f in folders])
-    with pytest.raises(SystemExit, match="does not exist"):
-        pool_claim1.main([str(a), "--json", str(tmp_path / "no" / "pool.json")])
+    for option in ("--json", "--figure"):
+        with pytest.raises(SystemExit, match=f"{option} .*does not exist"):
+            pool_claim1.main([str(a), option, str(tmp_path / "no" / "pool.out")])
 
 
 def test_a_report_counts_the_failed_evaluations_of_an_experiments_runs():
