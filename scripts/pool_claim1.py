@@ -100,8 +100,10 @@ def load_reports(folders: list[Path], fish: tuple[str, ...]) -> list[dict]:
     return reports
 
 
-def pool(folders: list[Path]) -> dict:
-    """Claim 1 over the fish runs of all ``folders``, with what each report brought to the pool."""
+def pool(folders: list[Path], *, split_hz: float | None = None) -> dict:
+    """Claim 1 over the fish runs of all ``folders``, with what each report brought to the pool; with ``split_hz``
+    also each fish's runs split by their undulation frequency (at or above ``split_hz``, and below): how many of
+    each report's runs beat that fast, and the amplitudes of each group."""
     reproduce = load_reproduce()
     fish = reproduce.FISH
     reports = load_reports(folders, fish)
@@ -148,8 +150,9 @@ def pool(folders: list[Path]) -> dict:
             agreement[rep["folder"]][e] = cells
     labels = dict(reproduce.CLAIM1_AMPLITUDES)
     # every run's amplitudes, for the figure and for whoever reads the JSON
-    per_run = {e: {r["seed"]: {k: r["measures"]["oscillation"][k] for k in labels} for r in runs[e]} for e in fish}
-    return {
+    keys = (*labels, "frequency_hz")
+    per_run = {e: {r["seed"]: {k: r["measures"]["oscillation"].get(k) for k in keys} for r in runs[e]} for e in fish}
+    out = {
         "reports": rows,
         "claim1": claim,
         "amplitudes": amplitudes,
@@ -157,18 +160,44 @@ def pool(folders: list[Path]) -> dict:
         "agreement": agreement,
         "labels": labels,
     }
+    if split_hz is not None:
+        out["split"] = split_by_frequency(per_run, [row["folder"] for row in rows], split_hz, reproduce.stats)
+    return out
+
+
+def split_by_frequency(per_run: dict, folders: list[str], hz: float, stats) -> dict:
+    """Each fish's runs (``per_run``, keyed ``folder#seed``) split at undulation frequency ``hz``: per group the
+    number of runs of each report and the statistics (``stats``) of each claim-1 amplitude. A run without a finite
+    frequency (no undulation measured) is in neither group."""
+    out = {"hz": hz}
+    for e, by_run in per_run.items():
+        freq = {k: a["frequency_hz"] for k, a in by_run.items()}
+        groups = {
+            "fast": [k for k, f in freq.items() if f is not None and f >= hz],
+            "slow": [k for k, f in freq.items() if f is not None and f < hz],
+        }
+        out[e] = {
+            name: {
+                "runs": {folder: sum(k.rsplit("#", 1)[0] == folder for k in group) for folder in folders},
+                "amplitudes": {k: stats([by_run[run][k] for run in group]) for k in SHORT_NAMES},
+            }
+            for name, group in groups.items()
+        }
+    return out
 
 
 def plot_pool(path: Path, out: dict) -> Path:
     """Claim 1 over the pool, one column per amplitude: on top each run pair's ratio muscle fish / direct fish (log
     axis, a column of dots per report, the pool's geometric mean dashed, the tests in the title), below each run's
-    amplitude of both fish per report (dots, mean ± std as an error bar)."""
+    amplitude of both fish per report (dots, crosses where a run beats at or above the split frequency; mean ± std
+    as an error bar)."""
     import numpy as np
     from matplotlib.ticker import FormatStrFormatter, NullFormatter
 
     from warp_animats.figures import new_figure
 
     keys = list(out["labels"])
+    split_hz = out.get("split", {}).get("hz")
     folders = [row["folder"] for row in out["reports"]]
     names = [f"{Path(f).name}\n{row['version']}" for f, row in zip(folders, out["reports"])]
     colors = {"muscle_fish": "tab:orange", "direct_fish": "tab:blue"}
@@ -204,9 +233,14 @@ def plot_pool(path: Path, out: dict) -> Path:
         ax = axes[1, col]
         for e, offset in zip(colors, (-0.18, 0.18)):
             for i, folder in enumerate(folders):
-                v = np.array([a[key] for seed, a in out["per_run"][e].items() if seed.rsplit("#", 1)[0] == folder])
+                mine = [a for seed, a in out["per_run"][e].items() if seed.rsplit("#", 1)[0] == folder]
+                v = np.array([a[key] for a in mine])
                 x = i + offset
-                ax.plot(x + spread[np.arange(len(v)) % len(spread)] / 2, v, ".", color=colors[e], markersize=4)
+                dx = x + spread[np.arange(len(v)) % len(spread)] / 2
+                # with --split-frequency the fast-beating runs are crosses, the others dots
+                fast = np.array([split_hz is not None and (a["frequency_hz"] or 0.0) >= split_hz for a in mine], bool)
+                ax.plot(dx[~fast], v[~fast], ".", color=colors[e], markersize=4)
+                ax.plot(dx[fast], v[fast], "x", color=colors[e], markersize=4)
                 if len(v):
                     std = v.std(ddof=1) if len(v) > 1 else 0.0
                     label = e.replace("_", " ") if i == 0 else None
@@ -220,7 +254,10 @@ def plot_pool(path: Path, out: dict) -> Path:
     axes[1, 0].set_ylabel("amplitude (deg)", fontsize=8)
     axes[0, 0].legend(fontsize=7)
     axes[1, 0].legend(fontsize=7)
-    fig.suptitle(f"Claim 1 pooled over {len(folders)} report(s): verdict {out['claim1']['verdict']}", fontsize=9)
+    title = f"Claim 1 pooled over {len(folders)} report(s): verdict {out['claim1']['verdict']}"
+    if split_hz is not None:
+        title += f"; below, crosses: runs beating at {split_hz:g} Hz or faster"
+    fig.suptitle(title, fontsize=9)
     fig.savefig(path, format="png")
     return Path(path)
 
@@ -248,6 +285,18 @@ def print_pool(out: dict) -> None:
     for folder, by_fish in out["agreement"].items():
         for e, ps in by_fish.items():
             print(f"  {folder} {e}: " + ", ".join(f"{SHORT_NAMES[k]} {p:.3f}" for k, p in ps.items()))
+    if "split" in out:
+        sp = out["split"]
+        print(f"runs beating at or above {sp['hz']:g} Hz (fast) and below (slow) per report; their amplitudes (deg):")
+        for e in out["per_run"]:
+            for name in ("fast", "slow"):
+                g = sp[e][name]
+                counts = ", ".join(f"{f} {n}" for f, n in g["runs"].items())
+                cells = "  ".join(
+                    f"{SHORT_NAMES[k]} {a['mean']:.1f} ± {a['std']:.1f}" if a["n"] else f"{SHORT_NAMES[k]} n/a"
+                    for k, a in g["amplitudes"].items()
+                )
+                print(f"  {e} {name}: {counts}; {cells}")
     print(f"criterion: {c['criterion']}; verdict over the pool: {c['verdict']}")
 
 
@@ -256,6 +305,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("folders", nargs="+", type=Path, help="--docs folders of scripts/reproduce.py")
     parser.add_argument("--json", type=Path, help="also write the pooled test, with every run's ratio, to this file")
     parser.add_argument("--figure", type=Path, help="also draw every run's ratios and amplitudes into this PNG file")
+    parser.add_argument(
+        "--split-frequency",
+        type=float,
+        metavar="HZ",
+        help="also split each fish's runs at this undulation frequency and give each group's count per report and "
+        "amplitudes (a beat at half the control rate is another kind of swim)",
+    )
     return parser
 
 
@@ -265,8 +321,10 @@ def main(argv: list[str] | None = None) -> int:
         # refused before pooling, so that nothing is computed for an output that cannot be written
         if path is not None and not path.parent.is_dir():
             raise SystemExit(f"error: {option} {path}: folder {path.parent} does not exist (create it first)")
+    if args.split_frequency is not None and not args.split_frequency > 0:
+        raise SystemExit(f"error: --split-frequency {args.split_frequency}: give a frequency in Hz above 0")
     try:
-        out = pool(args.folders)
+        out = pool(args.folders, split_hz=args.split_frequency)
     except PoolError as err:
         raise SystemExit(f"error: {err}") from None
     print_pool(out)

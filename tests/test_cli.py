@@ -422,10 +422,11 @@ def test_the_frog_joint_range_verdict_counts_seeds_whose_every_joint_sweeps_half
     assert reproduce.verdicts(runs, {})["frog_joint_range"]["verdict"] == "does not hold"
 
 
-def fish_run(seed: int, amplitude_deg: float) -> dict:
+def fish_run(seed: int, amplitude_deg: float, frequency_hz: float | None = 12.5) -> dict:
     """A fish run entry of a reproduction whose every oscillation amplitude is ``amplitude_deg``."""
     keys = ("body_amplitude_deg", "hinge_amplitude_mean_deg", "tail_amplitude_deg", "body_amplitude_whole_deg")
-    return {"seed": seed, "measures": {"oscillation": dict.fromkeys(keys, amplitude_deg)}}
+    oscillation = dict.fromkeys(keys, amplitude_deg) | {"frequency_hz": frequency_hz}
+    return {"seed": seed, "measures": {"oscillation": oscillation}}
 
 
 def test_the_claim1_ratios_carry_an_exact_one_sided_sign_test():
@@ -519,6 +520,34 @@ def test_pool_claim1_tests_claim1_over_the_runs_of_several_reports(tmp_path, cap
     assert "3 / 4 above 1" in printed and "best open-loop wave fitness: muscle_fish 275.00" in printed
     assert json.loads(table.read_text())["command"].startswith("python scripts/pool_claim1.py")
     assert figure.read_bytes().startswith(b"\x89PNG") and f"wrote {figure}" in printed
+
+
+def test_pool_claim1_splits_each_fishs_runs_by_their_beat(tmp_path, capsys):
+    pool_claim1 = load_script("pool_claim1")
+    a = fish_report(tmp_path / "a", "0.2.0", {"muscle_fish": {0: 30.0, 1: 20.0}, "direct_fish": {0: 10.0, 1: 30.0}})
+    b = fish_report(tmp_path / "b", "0.2.1", {"muscle_fish": {0: 24.0}, "direct_fish": {0: 14.0}})
+    results = json.loads((a / "results.json").read_text())
+    # direct fish seed 0 of a beats at the 25-Hz limit, muscle fish seed 1 has no measured beat
+    results["runs"]["direct_fish"][0]["measures"]["oscillation"]["frequency_hz"] = 25.0
+    results["runs"]["muscle_fish"][1]["measures"]["oscillation"]["frequency_hz"] = None
+    (a / "results.json").write_text(json.dumps(results))
+    results = json.loads((b / "results.json").read_text())
+    results["runs"]["direct_fish"][0]["measures"]["oscillation"]["frequency_hz"] = 20.0  # at the split: fast
+    (b / "results.json").write_text(json.dumps(results))
+    split = pool_claim1.pool([a, b], split_hz=20.0)["split"]
+    assert split["direct_fish"]["fast"]["runs"] == {str(a): 1, str(b): 1}
+    assert split["direct_fish"]["slow"]["runs"] == {str(a): 1, str(b): 0}
+    assert split["direct_fish"]["fast"]["amplitudes"]["body_amplitude_deg"]["mean"] == 12.0
+    assert split["direct_fish"]["slow"]["amplitudes"]["tail_amplitude_deg"]["mean"] == 30.0
+    # the run without a beat is in neither group
+    assert split["muscle_fish"]["slow"]["runs"] == {str(a): 1, str(b): 1}
+    assert split["muscle_fish"]["fast"]["amplitudes"]["hinge_amplitude_mean_deg"]["n"] == 0
+    assert "split" not in pool_claim1.pool([a, b])
+    assert pool_claim1.main([str(a), str(b), "--split-frequency", "20"]) == 0
+    printed = capsys.readouterr().out
+    assert "at or above 20 Hz" in printed and f"direct_fish fast: {a} 1, {b} 1; body 12.0 ± 2.8" in printed
+    with pytest.raises(SystemExit, match=r"--split-frequency -1\.0: give a frequency in Hz above 0"):
+        pool_claim1.main([str(a), "--split-frequency", "-1"])
 
 
 def test_pool_claim1_refuses_reports_it_cannot_pool_and_says_why(tmp_path):
