@@ -149,7 +149,7 @@ def pool(folders: list[Path], *, split_hz: float | None = None) -> dict:
                 cells[k] = min(1.0, 2.0 * min(tails))
             agreement[rep["folder"]][e] = cells
     labels = dict(reproduce.CLAIM1_AMPLITUDES)
-    # every run's amplitudes, for the figure and for whoever reads the JSON
+    # every run's amplitudes and beat, for the figure, the split and whoever reads the JSON
     keys = (*labels, "frequency_hz")
     per_run = {e: {r["seed"]: {k: r["measures"]["oscillation"].get(k) for k in keys} for r in runs[e]} for e in fish}
     out = {
