@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from warp_animats.cli import positive_int, refuse_missing_output_folders
 from warp_animats.jsonsafe import json_safe
 
 #: Measures printed when none are given, per experiment: dotted paths into a run's ``measures``.
@@ -168,8 +169,6 @@ def plot_comparison(path: Path, out: dict) -> Path:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from warp_animats.cli import positive_int
-
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", type=Path, help="--docs folders of scripts/reproduce.py")
     parser.add_argument("--experiment", default="frog", choices=sorted(DEFAULT_MEASURES), help="(default: frog)")
@@ -185,10 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     measures = tuple(args.measure) if args.measure else DEFAULT_MEASURES[args.experiment]
-    for option, path in (("--figure", args.figure), ("--json", args.json)):
-        # refused before comparing, so that nothing is computed for an output that cannot be written
-        if path is not None and not path.parent.is_dir():
-            raise SystemExit(f"error: {option} {path}: folder {path.parent} does not exist (create it first)")
+    refuse_missing_output_folders({"--figure": args.figure, "--json": args.json})
     try:
         out = compare(
             args.folders,

@@ -24,6 +24,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from warp_animats.cli import refuse_missing_output_folders
 from warp_animats.jsonsafe import json_safe
 
 #: What a report's ``settings`` must agree in for its fish to be pooled with another's (besides each fish's budget).
@@ -36,6 +37,11 @@ SHORT_NAMES = {
     "hinge_amplitude_mean_deg": "hinges",
     "body_amplitude_whole_deg": "whole window",
 }
+
+
+def of_report(by_run: dict, folder: str) -> list:
+    """The values of ``by_run`` (a pooled mapping keyed ``folder#seed``) that belong to the report ``folder``."""
+    return [v for key, v in by_run.items() if key.rsplit("#", 1)[0] == folder]
 
 
 class PoolError(ValueError):
@@ -178,7 +184,7 @@ def split_by_frequency(per_run: dict, folders: list[str], hz: float, stats) -> d
         }
         out[e] = {
             name: {
-                "runs": {folder: sum(k.rsplit("#", 1)[0] == folder for k in group) for folder in folders},
+                "runs": {folder: len(of_report(dict.fromkeys(group), folder)) for folder in folders},
                 "amplitudes": {k: stats([by_run[run][k] for run in group]) for k in SHORT_NAMES},
             }
             for name, group in groups.items()
@@ -209,7 +215,7 @@ def plot_pool(path: Path, out: dict) -> Path:
         r = out["claim1"]["ratios"][key]
         ax = axes[0, col]
         for i, folder in enumerate(folders):
-            v = [x for seed, x in r["per_seed"].items() if seed.rsplit("#", 1)[0] == folder]
+            v = of_report(r["per_seed"], folder)
             ax.plot(i + spread[np.arange(len(v)) % len(spread)], v, "o", color="0.3", markersize=4)
         ax.axhline(1.0, color="black", linewidth=0.8)
         ax.axhline(r["geometric_mean"], color="tab:red", linestyle="--", linewidth=1, label="pool's geometric mean")
@@ -233,7 +239,7 @@ def plot_pool(path: Path, out: dict) -> Path:
         ax = axes[1, col]
         for e, offset in zip(colors, (-0.18, 0.18)):
             for i, folder in enumerate(folders):
-                mine = [a for seed, a in out["per_run"][e].items() if seed.rsplit("#", 1)[0] == folder]
+                mine = of_report(out["per_run"][e], folder)
                 v = np.array([a[key] for a in mine])
                 x = i + offset
                 dx = x + spread[np.arange(len(v)) % len(spread)] / 2
@@ -317,10 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    for option, path in (("--json", args.json), ("--figure", args.figure)):
-        # refused before pooling, so that nothing is computed for an output that cannot be written
-        if path is not None and not path.parent.is_dir():
-            raise SystemExit(f"error: {option} {path}: folder {path.parent} does not exist (create it first)")
+    refuse_missing_output_folders({"--json": args.json, "--figure": args.figure})
     if args.split_frequency is not None and not args.split_frequency > 0:
         raise SystemExit(f"error: --split-frequency {args.split_frequency}: give a frequency in Hz above 0")
     try:

@@ -23,6 +23,14 @@ def positive_int(text: str) -> int:
     return value
 
 
+def refuse_missing_output_folders(outputs: dict[str, Path | None]) -> None:
+    """Exits naming the option when an output file's folder (``outputs``: option -> path, None when not asked)
+    does not exist; a script calls it before its work, so that nothing is computed for a file it cannot write."""
+    for option, path in outputs.items():
+        if path is not None and not Path(path).parent.is_dir():
+            raise SystemExit(f"error: {option} {path}: folder {Path(path).parent} does not exist (create it first)")
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
