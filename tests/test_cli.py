@@ -321,6 +321,31 @@ def test_the_command_a_reproduction_report_prints_resolves_to_its_settings(argv)
     assert settings_of(command[2:]) == first
 
 
+def test_paper_scale_selects_the_papers_settings():
+    # the option is for a GPU and is not run here: check what it would run. The paper (section 5): the fish for
+    # 50 generations, the frog with subpopulations of 500 and 10 trials for 500 generations, 14 hidden units, at
+    # the scenes' own step, into folders of their own
+    import shlex
+
+    reproduce = load_reproduce()
+    settings = reproduce.resolve_settings(reproduce.build_parser().parse_args(["--paper-scale"]))
+    assert settings["scale"] == "paper"
+    assert settings["out"] == Path("runs/reproduce-paper")
+    assert settings["docs"] == reproduce.ROOT / "docs/experiments/paper-scale"
+    frog = reproduce.run_config("frog", 3, settings)
+    assert (frog.generations, frog.subpop_size, frog.trials, frog.hidden) == (500, 500, 10, 14)
+    assert (frog.step_multiple, frog.episode_seconds, frog.seed) == (1, 10.0, 3)
+    for fish in reproduce.FISH:
+        cfg = reproduce.run_config(fish, 0, settings)
+        assert (cfg.generations, cfg.subpop_size, cfg.trials, cfg.hidden, cfg.step_multiple) == (50, 10, 10, 9, 1)
+    command = shlex.split(reproduce.command_line(settings))
+    assert "--paper-scale" in command
+    assert reproduce.resolve_settings(reproduce.build_parser().parse_args(command[2:])) == settings
+    # a CPU budget's run folder is never mistaken for the paper's
+    cpu = reproduce.resolve_settings(reproduce.build_parser().parse_args([]))
+    assert cpu["out"] != settings["out"] and cpu["docs"] != settings["docs"]
+
+
 def test_reproduction_caches_are_keyed_by_the_code_version(monkeypatch):
     # baselines cached by 0.1.0 were once reused by 0.2.0 in the same folder: a cache of other physics must miss
     import warp_animats
