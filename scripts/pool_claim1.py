@@ -39,9 +39,14 @@ SHORT_NAMES = {
 }
 
 
+def report_of(run: str) -> str:
+    """The report folder of a pooled run key ``folder#seed``."""
+    return run.rsplit("#", 1)[0]
+
+
 def of_report(by_run: dict, folder: str) -> list:
     """The values of ``by_run`` (a pooled mapping keyed ``folder#seed``) that belong to the report ``folder``."""
-    return [v for key, v in by_run.items() if key.rsplit("#", 1)[0] == folder]
+    return [v for key, v in by_run.items() if report_of(key) == folder]
 
 
 class PoolError(ValueError):
@@ -184,7 +189,7 @@ def split_by_frequency(per_run: dict, folders: list[str], hz: float, stats) -> d
         }
         out[e] = {
             name: {
-                "runs": {folder: len(of_report(dict.fromkeys(group), folder)) for folder in folders},
+                "runs": {folder: sum(report_of(run) == folder for run in group) for folder in folders},
                 "amplitudes": {k: stats([by_run[run][k] for run in group]) for k in SHORT_NAMES},
             }
             for name, group in groups.items()
