@@ -125,8 +125,9 @@ def coupling(
     return a
 
 
-def _direct_solver(added_mass: bool):
-    """``solve_hinges_direct`` (scalar inverse masses) or, with ``added_mass``, ``solve_hinges_direct_added_mass``."""
+def _direct_solver(added_mass: bool, mass6: bool = False):
+    """``solve_hinges_direct`` (scalar inverse masses), with ``added_mass`` ``solve_hinges_direct_added_mass``, with
+    ``mass6`` ``solve_hinges_direct_mass6`` (each body's world-frame 6x6 inverse mass ``body_inv_mass6``)."""
 
     def solve_hinges_direct(
         body_q_prev: wp.array(dtype=wp.transform),
@@ -135,6 +136,7 @@ def _direct_solver(added_mass: bool):
         body_inv_mass: wp.array(dtype=float),
         body_inv_inertia: wp.array(dtype=wp.mat33),
         body_eff_inv_mass: wp.array(dtype=wp.mat33),
+        body_inv_mass6: wp.array(dtype=wp.spatial_matrix),
         hinge_parent: wp.array(dtype=wp.int32),
         hinge_child: wp.array(dtype=wp.int32),
         hinge_X_p: wp.array(dtype=wp.transform),
@@ -183,8 +185,9 @@ def _direct_solver(added_mass: bool):
             body_dx[b] = wp.vec3(0.0)
             body_dphi[b] = wp.vec3(0.0)
             q0 = wp.transform_get_rotation(body_q_prev[b])
-            body_inv_inertia_w[b] = inv_inertia_world(q0, body_inv_inertia[b])
-            if wp.static(added_mass):
+            if wp.static(not mass6):
+                body_inv_inertia_w[b] = inv_inertia_world(q0, body_inv_inertia[b])
+            if wp.static(added_mass and not mass6):
                 body_inv_mass_w[b] = inv_inertia_world(q0, body_eff_inv_mass[b])
 
         # the rows' Jacobians at the step's start
@@ -202,8 +205,11 @@ def _direct_solver(added_mass: bool):
             a0 = wp.quat_rotate(q0p * wp.transform_get_rotation(hinge_X_p[j]), hinge_axis[j])
             n1 = normal_to(a0)
             n2 = wp.cross(a0, n1)
-            Ip = body_inv_inertia_w[bp]
-            Ic = body_inv_inertia_w[bc]
+            Ip = wp.mat33(0.0)
+            Ic = wp.mat33(0.0)
+            if wp.static(not mass6):
+                Ip = body_inv_inertia_w[bp]
+                Ic = body_inv_inertia_w[bc]
             for k in range(ROWS_PER_HINGE):
                 lp = wp.vec3(0.0)
                 ap = wp.vec3(0.0)
@@ -230,14 +236,22 @@ def _direct_solver(added_mass: bool):
                 row_vec[o + 1] = ap
                 row_vec[o + 2] = lc
                 row_vec[o + 3] = ac
-                if wp.static(added_mass):
-                    row_vec[o + 4] = body_inv_mass_w[bp] * lp
-                    row_vec[o + 6] = body_inv_mass_w[bc] * lc
+                if wp.static(mass6):  # (angular, linear) moves of a unit multiplier: W (J_a, J_l)
+                    mp = body_inv_mass6[bp] * wp.spatial_vector(ap, lp)
+                    mc = body_inv_mass6[bc] * wp.spatial_vector(ac, lc)
+                    row_vec[o + 4] = wp.spatial_bottom(mp)
+                    row_vec[o + 5] = wp.spatial_top(mp)
+                    row_vec[o + 6] = wp.spatial_bottom(mc)
+                    row_vec[o + 7] = wp.spatial_top(mc)
                 else:
-                    row_vec[o + 4] = body_inv_mass[bp] * lp
-                    row_vec[o + 6] = body_inv_mass[bc] * lc
-                row_vec[o + 5] = Ip * ap
-                row_vec[o + 7] = Ic * ac
+                    if wp.static(added_mass):
+                        row_vec[o + 4] = body_inv_mass_w[bp] * lp
+                        row_vec[o + 6] = body_inv_mass_w[bc] * lc
+                    else:
+                        row_vec[o + 4] = body_inv_mass[bp] * lp
+                        row_vec[o + 6] = body_inv_mass[bc] * lc
+                    row_vec[o + 5] = Ip * ap
+                    row_vec[o + 7] = Ic * ac
 
         for it in range(newton_iterations + 1):
             # the residuals at the current iterate (the start turned and moved by the corrections so far); the
@@ -416,7 +430,8 @@ def _direct_solver(added_mass: bool):
             body_q[b] = wp.transform(xb - wp.quat_rotate(q, com), q)
             store_projected_twist(b, dt, body_dx, body_dphi, body_qd_start, body_qd, body_qd_prev, body_qd_last)
 
-    return wp.Kernel(solve_hinges_direct, key="solve_hinges_direct_added_mass" if added_mass else "solve_hinges_direct")
+    key = "solve_hinges_direct" + ("_mass6" if mass6 else ("_added_mass" if added_mass else ""))
+    return wp.Kernel(solve_hinges_direct, key=key)
 
 
 #: The direct projection with scalar inverse masses (``body_eff_inv_mass`` and ``body_inv_mass_w`` unread) and, for
@@ -424,3 +439,6 @@ def _direct_solver(added_mass: bool):
 #: (``body_inv_inertia`` then holds ``(I + D)^-1``, ``body_inv_mass`` is unread), as ``solve_hinges_added_mass``.
 solve_hinges_direct = _direct_solver(False)
 solve_hinges_direct_added_mass = _direct_solver(True)
+#: The direct projection with each body's world-frame 6x6 inverse mass ``body_inv_mass6`` (implicit drag:
+#: ``(M - dt J / 2)^-1``, added mass included; the scalar and 3x3 masses unread, ``body_inv_inertia_w`` unwritten).
+solve_hinges_direct_mass6 = _direct_solver(False, True)

@@ -12,6 +12,9 @@ maximal-coordinate integrators, see ``warp_animats.physics``.
 
 import warp as wp
 
+from .buoyancy import odd_corner_first, pressure_on_triangle, submerged_pressure, wet_corners
+from .water_implicit import assemble_jacobian, face_blocks, leading_moments
+
 
 @wp.func
 def drag_force(
@@ -204,46 +207,6 @@ def wet_piece_drag(
 
 
 @wp.func
-def odd_corner_first(v0: wp.vec3, v1: wp.vec3, v2: wp.vec3, e0: float, e1: float, e2: float, lone_wet: bool):
-    """The corners and depths turned (keeping the winding) so that the odd one out comes first: the lone wet corner
-    (``lone_wet``) or the lone dry one."""
-    a = v0
-    b = v1
-    c = v2
-    ea = e0
-    eb = e1
-    ec = e2
-    if (e1 >= 0.0) == lone_wet:
-        a = v1
-        b = v2
-        c = v0
-        ea = e1
-        eb = e2
-        ec = e0
-    elif (e2 >= 0.0) == lone_wet:
-        a = v2
-        b = v0
-        c = v1
-        ea = e2
-        eb = e0
-        ec = e1
-    return a, b, c, ea, eb, ec
-
-
-@wp.func
-def wet_corners(e0: float, e1: float, e2: float):
-    """How many corners are under water (depth >= 0)."""
-    n_wet = int(0)
-    if e0 >= 0.0:
-        n_wet += 1
-    if e1 >= 0.0:
-        n_wet += 1
-    if e2 >= 0.0:
-        n_wet += 1
-    return n_wet
-
-
-@wp.func
 def exact_drag(
     v0: wp.vec3,
     v1: wp.vec3,
@@ -287,80 +250,76 @@ def exact_drag(
 
 
 @wp.func
-def pressure_on_triangle(
-    q0: wp.vec3,
-    q1: wp.vec3,
-    q2: wp.vec3,
-    e0: float,
-    e1: float,
-    e2: float,
-    rho_g: float,
+def wet_piece_moments(
+    p0: wp.vec3, p1: wp.vec3, p2: wp.vec3, area: float, vel: wp.vec3, omega: wp.vec3, normal: wp.vec3,
+    k_quad: float, c_lin: float,
 ):
-    """Hydrostatic force and moment (about the frame origin) of pressure ``rho g e`` on a triangle.
-
-    ``e`` (depth) is linear over the triangle, so the force ``-int p n dA`` is exact with the mean depth and the
-    moment ``-int p r x n dA`` is exact with the edge-midpoint rule (exact for quadratics).
-
-    Returns:
-        A spatial vector (moment, force).
-    """
-    a_vec = 0.5 * wp.cross(q1 - q0, q2 - q0)  # area times outward normal
-    force = -rho_g * (e0 + e1 + e2) / 3.0 * a_vec
-    m01 = 0.5 * (q0 + q1)
-    m12 = 0.5 * (q1 + q2)
-    m20 = 0.5 * (q2 + q0)
-    s = (0.5 * (e0 + e1)) * m01 + (0.5 * (e1 + e2)) * m12 + (0.5 * (e2 + e0)) * m20
-    moment = -rho_g / 3.0 * wp.cross(s, a_vec)
-    return wp.spatial_vector(moment, force)
+    """``water_implicit.leading_moments`` of one wholly wet triangle (the Jacobian of ``wet_piece_drag``'s pressure
+    drag; skin friction stays explicit)."""
+    u_lin = wp.dot(normal, vel)
+    g = wp.cross(normal, omega)
+    return leading_moments(
+        p0, p1, p2, u_lin + wp.dot(g, p0), u_lin + wp.dot(g, p1), u_lin + wp.dot(g, p2), area, k_quad, c_lin
+    )
 
 
 @wp.func
-def edge_cut(a: wp.vec3, b: wp.vec3, ea: float, eb: float):
-    """The point where depth crosses zero on the edge from ``a`` (depth ``ea``) to ``b`` (depth ``eb``)."""
-    return a + (b - a) * (ea / (ea - eb))
+def drag_moments_exact(
+    v0: wp.vec3, v1: wp.vec3, v2: wp.vec3, normal: wp.vec3, area: float, vel: wp.vec3, omega: wp.vec3,
+    up_b: wp.vec3, depth: wp.vec2, k_quad: float, c_lin: float, has_surface: int,
+):
+    """The moments of the drag Jacobian's weight over the part of a triangle ``triangle_wrench_exact`` drags: its
+    wet (clipped as in ``exact_drag``) and leading part."""
+    a0 = float(0.0)
+    a1 = wp.vec3(0.0)
+    a2 = wp.mat33(0.0)
+    if has_surface != 0 and depth[1] > 0.0:
+        e0 = depth[0] - wp.dot(up_b, v0)
+        e1 = depth[0] - wp.dot(up_b, v1)
+        e2 = depth[0] - wp.dot(up_b, v2)
+        n_wet = wet_corners(e0, e1, e2)
+        if n_wet == 3:
+            a0, a1, a2 = wet_piece_moments(v0, v1, v2, area, vel, omega, normal, k_quad, c_lin)
+        elif n_wet > 0:
+            lone_wet = n_wet == 1
+            a, b, c, ea, eb, ec = odd_corner_first(v0, v1, v2, e0, e1, e2, lone_wet)
+            t_ab = ea / (ea - eb)
+            t_ac = ea / (ea - ec)
+            pab = a + (b - a) * t_ab
+            pac = a + (c - a) * t_ac
+            if lone_wet:
+                a0, a1, a2 = wet_piece_moments(a, pab, pac, area * t_ab * t_ac, vel, omega, normal, k_quad, c_lin)
+            else:
+                a0, a1, a2 = wet_piece_moments(b, c, pac, area * (1.0 - t_ac), vel, omega, normal, k_quad, c_lin)
+                b0, b1, b2 = wet_piece_moments(
+                    b, pac, pab, area * t_ac * (1.0 - t_ab), vel, omega, normal, k_quad, c_lin
+                )
+                a0 = a0 + b0
+                a1 = a1 + b1
+                a2 = a2 + b2
+    else:
+        a0, a1, a2 = wet_piece_moments(v0, v1, v2, area, vel, omega, normal, k_quad, c_lin)
+    return a0, a1, a2
 
 
 @wp.func
-def submerged_pressure(
-    v0: wp.vec3,
-    v1: wp.vec3,
-    v2: wp.vec3,
-    e0: float,
-    e1: float,
-    e2: float,
-    rho_g: float,
+def drag_moments_centroid(
+    v0: wp.vec3, v1: wp.vec3, v2: wp.vec3, centroid: wp.vec3, normal: wp.vec3, area: float, vel: wp.vec3,
+    omega: wp.vec3, up_b: wp.vec3, depth: wp.vec2, k_quad: float, c_lin: float, has_surface: int,
 ):
-    """Pressure wrench on the submerged part (depth >= 0) of a triangle, and the submerged area fraction.
-
-    The triangle is clipped at the water surface: a corner triangle when one corner is under water, a quad (two
-    triangles) when two are.
-
-    Returns:
-        (spatial vector (moment about the frame origin, force), submerged fraction of the area in [0, 1]).
-    """
-    w = wp.spatial_vector()
-    frac = float(0.0)
-    n_wet = wet_corners(e0, e1, e2)
-    if n_wet == 3:
-        w = pressure_on_triangle(v0, v1, v2, e0, e1, e2, rho_g)
-        frac = 1.0
-    elif n_wet > 0:
-        lone_wet = n_wet == 1
-        a, b, c, ea, eb, ec = odd_corner_first(v0, v1, v2, e0, e1, e2, lone_wet)
-        pab = edge_cut(a, b, ea, eb)
-        pac = edge_cut(a, c, ea, ec)
-        full = wp.length(wp.cross(b - a, c - a))
-        if lone_wet:
-            w = pressure_on_triangle(a, pab, pac, ea, 0.0, 0.0, rho_g)
-            part = wp.length(wp.cross(pab - a, pac - a))
-            frac = part / full
-        else:
-            # wet quad b, c, pac, pab keeps the winding of (a, b, c)
-            w = pressure_on_triangle(b, c, pac, eb, ec, 0.0, rho_g)
-            w = w + pressure_on_triangle(b, pac, pab, eb, 0.0, 0.0, rho_g)
-            dry = wp.length(wp.cross(pab - a, pac - a))
-            frac = 1.0 - dry / full
-    return w, frac
+    """The same for ``triangle_wrench_centroid``: its one sample, weight ``(2 k u + c) s`` at the centroid where it
+    leads (``s``: the wet area)."""
+    wet = float(1.0)
+    if has_surface != 0 and depth[1] > 0.0:
+        e0 = depth[0] - wp.dot(up_b, v0)
+        e1 = depth[0] - wp.dot(up_b, v1)
+        e2 = depth[0] - wp.dot(up_b, v2)
+        _w, wet = submerged_pressure(v0, v1, v2, e0, e1, e2, 0.0)
+    u = wp.dot(vel + wp.cross(omega, centroid), normal)
+    a0 = float(0.0)
+    if u > 0.0 and wet > 0.0:
+        a0 = (2.0 * k_quad * u + c_lin) * area * wet
+    return a0, a0 * centroid, a0 * wp.outer(centroid, centroid)
 
 
 @wp.func
@@ -459,8 +418,9 @@ def triangle_wrench_exact(
     return w
 
 
-def _water_kernel(exact: bool):
-    """``eval_water`` with its drag rule fixed when it compiles (``exact``: ``triangle_wrench_exact``)."""
+def _water_kernel(exact: bool, jacobian: bool):
+    """``eval_water`` with its drag rule fixed when it compiles (``exact``: ``triangle_wrench_exact``) and, with
+    ``jacobian``, each body's drag Jacobian (body frame) written to ``body_drag_jac`` (unread without)."""
 
     def eval_water(
         body_q: wp.array(dtype=wp.transform),
@@ -487,6 +447,7 @@ def _water_kernel(exact: bool):
         overwrite: int,
         # outputs
         body_f: wp.array(dtype=wp.spatial_vector),
+        body_drag_jac: wp.array(dtype=wp.spatial_matrix),
     ):
         """Per body: the water wrench of its triangles (``body_tri_start[b]`` to ``body_tri_start[b + 1]``),
         summed in triangle order in the body frame, rotated to world, with the closed-form buoyancy where it
@@ -513,6 +474,10 @@ def _water_kernel(exact: bool):
         depth = wp.vec2(e_com, per_triangle)
 
         w = wp.spatial_vector()
+        k_quad = 0.5 * rho * c_w
+        jac_aa = wp.mat33(0.0)
+        jac_al = wp.mat33(0.0)
+        jac_ll = wp.mat33(0.0)
         for t in range(body_tri_start[b], body_tri_start[b + 1]):
             v0 = tri_vertex[t, 0] - com
             v1 = tri_vertex[t, 1] - com
@@ -527,6 +492,23 @@ def _water_kernel(exact: bool):
                     v0, v1, v2, tri_centroid[t] - com, tri_normal[t], tri_area[t], vel, omega, up_b, depth, rho,
                     gravity, c_w, c_lin, c_skin, has_surface, buoyancy_mode,
                 )
+            if wp.static(jacobian):
+                if wp.static(exact):
+                    a0, a1, a2 = drag_moments_exact(
+                        v0, v1, v2, tri_normal[t], tri_area[t], vel, omega, up_b, depth, k_quad, c_lin, has_surface
+                    )
+                else:
+                    a0, a1, a2 = drag_moments_centroid(
+                        v0, v1, v2, tri_centroid[t] - com, tri_normal[t], tri_area[t], vel, omega, up_b, depth,
+                        k_quad, c_lin, has_surface,
+                    )
+                if a0 != 0.0:
+                    b_aa, b_al, b_ll = face_blocks(a0, a1, a2, tri_normal[t])
+                    jac_aa = jac_aa + b_aa
+                    jac_al = jac_al + b_al
+                    jac_ll = jac_ll + b_ll
+        if wp.static(jacobian):
+            body_drag_jac[b] = assemble_jacobian(jac_aa, jac_al, jac_ll)
 
         torque = wp.quat_rotate(rot, wp.spatial_top(w))
         force = wp.quat_rotate(rot, wp.spatial_bottom(w))
@@ -540,9 +522,13 @@ def _water_kernel(exact: bool):
         else:
             body_f[b] = body_f[b] + wp.spatial_vector(torque, force)
 
-    return wp.Kernel(eval_water, key="eval_water_exact" if exact else "eval_water_centroid")
+    key = ("eval_water_exact" if exact else "eval_water_centroid") + ("_implicit" if jacobian else "")
+    return wp.Kernel(eval_water, key=key)
 
 
-#: The water kernel of each drag rule (``Water.drag_rule``): same arguments.
-eval_water_centroid = _water_kernel(False)
-eval_water_exact = _water_kernel(True)
+#: The water kernel of each drag rule (``Water.drag_rule``): same arguments; the ``_implicit`` ones also write the
+#: drag Jacobian (``Water.drag_integration = "implicit"``).
+eval_water_centroid = _water_kernel(False, False)
+eval_water_exact = _water_kernel(True, False)
+eval_water_centroid_implicit = _water_kernel(False, True)
+eval_water_exact_implicit = _water_kernel(True, True)

@@ -6,7 +6,9 @@ flow: at the triangle's centroid (``drag_rule="centroid"``) or integrated exactl
 part (``"exact"``: the limit of infinitely fine sub-surfaces, at any mesh resolution; docs/design/water.md).
 Buoyancy is the hydrostatic pressure ``rho g depth`` integrated exactly over each triangle (clipped at the water
 surface when there is one); over a closed, fully submerged mesh it sums to ``rho V g`` up through the centroid of
-volume (the paper's eq. 1, at the right point). Gravity is applied by the integrator.
+volume (the paper's eq. 1, at the right point). Gravity is applied by the integrator. With
+``drag_integration = "implicit"`` the water kernel also writes each body's drag Jacobian and
+:func:`eval_implicit_drag` makes the step's velocity change linearly implicit in the drag.
 """
 
 from __future__ import annotations
@@ -18,14 +20,28 @@ import warp as wp
 
 from . import mesh as meshlib
 from .kernels import water as water_kernels
+from .kernels import water_implicit as water_implicit_kernels
 from .mesh import TriangleSurface
-from .scene.spec import DRAG_RULES, Water
+from .scene.spec import DRAG_INTEGRATIONS, DRAG_RULES, Water
 
-__all__ = ["DRAG_RULES", "TriangleArrays", "Water", "eval_water", "water_wrench"]
+__all__ = [
+    "DRAG_INTEGRATIONS",
+    "DRAG_RULES",
+    "TriangleArrays",
+    "Water",
+    "eval_implicit_drag",
+    "eval_water",
+    "water_wrench",
+]
 
 
-#: The water kernel of each drag rule (``kernels/water.py``; same arguments).
-_WATER_KERNELS = {"centroid": water_kernels.eval_water_centroid, "exact": water_kernels.eval_water_exact}
+#: The water kernel of each drag rule, without and with the drag Jacobian (``kernels/water.py``; same arguments).
+_WATER_KERNELS = {
+    ("centroid", False): water_kernels.eval_water_centroid,
+    ("exact", False): water_kernels.eval_water_exact,
+    ("centroid", True): water_kernels.eval_water_centroid_implicit,
+    ("exact", True): water_kernels.eval_water_exact_implicit,
+}
 
 
 @dataclass
@@ -119,6 +135,7 @@ def eval_water(
     *,
     pressure: str = "auto",
     overwrite: bool = False,
+    drag_jac: wp.array | None = None,
     record: bool = False,
 ) -> list | None:
     """Adds drag and buoyancy of every triangle to ``body_f`` (torque about the centre of mass, force; world).
@@ -136,6 +153,8 @@ def eval_water(
             form ``rho V g`` through the centroid of volume for the others (the fast path); ``"triangles"``:
             per-triangle pressure for every body (the reference the tests compare the fast path with).
         overwrite: Store the water wrench into ``body_f`` instead of adding it (no need to clear it first).
+        drag_jac: Optional output, spatial_matrix [B]: each body's pressure-drag Jacobian ``dF/d(omega, v)`` in its
+            body frame (rows and columns angular then linear; N s/m, N s, N m s), for :func:`eval_implicit_drag`.
         record: Return the launch (in a list) as a ``wp.Launch`` object, not run, for replay with ``.launch()``.
 
     Returns:
@@ -150,8 +169,10 @@ def eval_water(
     up = wp.vec3(0.0, 0.0, 1.0)
     has_surface = int(water.surface_height is not None)
     surface = float(water.surface_height) if water.surface_height is not None else 0.0
+    if drag_jac is not None and drag_jac.shape[0] < tris.body_count:
+        raise ValueError(f"drag_jac holds {drag_jac.shape[0]} matrices; the model has {tris.body_count} bodies")
     launch = wp.launch(
-        _WATER_KERNELS[water.drag_rule],
+        _WATER_KERNELS[(water.drag_rule, drag_jac is not None)],
         dim=tris.body_count,
         inputs=[
             body_q,
@@ -177,8 +198,63 @@ def eval_water(
             float(water.skin_friction),
             int(overwrite),
         ],
-        outputs=[body_f],
+        outputs=[body_f, drag_jac if drag_jac is not None else _no_jacobian(device)],
         device=device,
+        record_cmd=record,
+    )
+    return [launch] if record else None
+
+
+_NO_JACOBIAN = {}
+
+
+def _no_jacobian(device) -> wp.array:
+    """A one-matrix array the kernels without a Jacobian are given (and never write)."""
+    key = str(device)
+    if key not in _NO_JACOBIAN:
+        _NO_JACOBIAN[key] = wp.zeros(1, dtype=wp.spatial_matrix, device=device)
+    return _NO_JACOBIAN[key]
+
+
+def eval_implicit_drag(
+    model, body_q, body_qd, drag_jac, body_f, dt: float, *, inverse_mass6=None, record: bool = False
+):
+    """Replaces every body's wrench in ``body_f`` by the one with which the explicit unconstrained step makes the
+    linearly implicit velocity change ``(M - dt J / 2)^-1 dt F`` (``kernels/water_implicit.py``; the drag and ``J``
+    evaluated at ``body_qd``).
+
+    Args:
+        model: The :class:`warp_animats.physics.Model` (masses, inertias, added mass, gravity).
+        body_q: Body transforms at the step's start, transform [B].
+        body_qd: Twists at the step's start (what the step integrates from, and the drag was evaluated at),
+            spatial_vector [B], world.
+        drag_jac: The drag Jacobians of :func:`eval_water`, spatial_matrix [B], body frame.
+        body_f: Every force of the step (torque about the centre of mass, force; world), rewritten in place.
+        dt: The step, s.
+        inverse_mass6: Optional output, spatial_matrix [B]: ``(M - dt J / 2)^-1`` in the world frame (rows and
+            columns angular then linear), for the hinge projection (``Solver.inverse_mass6``).
+        record: Return the launch (in a list), not run.
+    """
+    added = bool(model.has_added_mass)
+    if inverse_mass6 is None:
+        inverse_mass6 = wp.zeros(model.body_count, dtype=wp.spatial_matrix, device=model.device)
+    launch = wp.launch(
+        water_implicit_kernels.eval_implicit_drag,
+        dim=model.body_count,
+        inputs=[
+            body_q,
+            body_qd,
+            model.body_mass,
+            model.body_inertia,
+            model.body_added_mass if added else model.body_inertia,
+            model.body_added_inertia if added else model.body_inertia,
+            drag_jac,
+            wp.vec3(*model.gravity),
+            int(added),
+            float(dt),
+        ],
+        outputs=[body_f, inverse_mass6],
+        device=model.device,
         record_cmd=record,
     )
     return [launch] if record else None
@@ -203,7 +279,8 @@ def water_wrench(
     gravity: float = 9.81,
     about=None,
     device=None,
-) -> tuple[np.ndarray, np.ndarray]:
+    jacobian: bool = False,
+) -> tuple:
     """Water force and torque on one rigid body, by the kernels the simulator runs (float32, as in a step).
 
     Args:
@@ -225,9 +302,12 @@ def water_wrench(
         gravity: g for the hydrostatic pressure, m/s^2.
         about: World point the torque is taken about, [3], m (default: the centre of mass).
         device: Warp device (default: ``"cpu"``).
+        jacobian: Also return the pressure drag's Jacobian (see :func:`eval_water`'s ``drag_jac``).
 
     Returns:
-        (force [3] in N, torque [3] in N m), world frame, float64 arrays.
+        (force [3] in N, torque [3] in N m), world frame, float64 arrays; with ``jacobian`` a third item, the
+        Jacobian of the drag wrench (torque about the centre of mass, force) with respect to the twist (angular
+        velocity, velocity of the centre of mass), both in the body frame, float64 [6, 6].
     """
     surf = mesh if isinstance(mesh, TriangleSurface) else meshlib.surface(mesh)
     water = Water(
@@ -260,7 +340,8 @@ def water_wrench(
     qd = wp.array([np.r_[vec["angular_velocity"], vec["linear_velocity"]]], dtype=wp.spatial_vector, device=device)
     c = wp.array([vec["com"]], dtype=wp.vec3, device=device)
     f = wp.zeros(1, dtype=wp.spatial_vector, device=device)
-    eval_water(water, tris, q, qd, c, f, overwrite=True)
+    jac = wp.zeros(1, dtype=wp.spatial_matrix, device=device) if jacobian else None
+    eval_water(water, tris, q, qd, c, f, overwrite=True, drag_jac=jac)
     out = f.numpy()[0].astype(np.float64)
     force, torque = out[3:], out[:3]
     if about is not None:
@@ -269,6 +350,8 @@ def water_wrench(
             raise ValueError(f"water_wrench: about must be 3 finite numbers, got {about!r}")
         x_com = vec["position"] + _rotate(quat, vec["com"])
         torque = torque + np.cross(x_com - point, force)
+    if jacobian:
+        return force, torque, jac.numpy()[0].astype(np.float64)
     return force, torque
 
 

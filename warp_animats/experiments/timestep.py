@@ -17,7 +17,7 @@ __all__ = ["main"]
 
 
 def main(argv=None) -> int:
-    from ..scene.spec import JOINT_SOLVERS
+    from ..scene.spec import DRAG_INTEGRATIONS, JOINT_SOLVERS
 
     p = argparse.ArgumentParser(
         prog="timestep_study.py",
@@ -44,7 +44,30 @@ def main(argv=None) -> int:
         default=None,
         help="hinge projection: gauss_seidel (passes: --iterations) or direct (default: the scene's)",
     )
+    p.add_argument(
+        "--drag-integration",
+        choices=DRAG_INTEGRATIONS,
+        default=None,
+        help="the water's drag: explicit or implicit (default: the scene's)",
+    )
+    p.add_argument(
+        "--random-networks",
+        type=int,
+        default=0,
+        help="also evaluate this many random closed-loop networks at every step (default 0: none)",
+    )
+    p.add_argument(
+        "--genome-scale",
+        type=float,
+        default=3.0,
+        help="standard deviation of the random networks' weights (default 3: mostly saturated outputs)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the random networks (default 0)")
     args = p.parse_args(argv)
+    if args.random_networks < 0:
+        p.error(f"--random-networks must be 0 or more, got {args.random_networks}")
+    if not (np.isfinite(args.genome_scale) and args.genome_scale > 0.0):
+        p.error(f"--genome-scale must be a positive number, got {args.genome_scale}")
 
     import warp as wp
 
@@ -65,7 +88,7 @@ def main(argv=None) -> int:
 
     # every step's model is built (and its stability checked) before any runs, so that a step too coarse for the
     # scene is refused without losing the others' results
-    evaluators = []
+    evaluators, batched = [], []
     for dt in args.dts:
         if not dt > 0.0:
             p.error(f"--dts: every time step must be positive, got {dt!r}")
@@ -75,14 +98,21 @@ def main(argv=None) -> int:
             sim = dataclasses.replace(sim, joint_iterations=args.iterations)
         if args.joint_solver is not None:
             sim = dataclasses.replace(sim, joint_solver=args.joint_solver)
+        water = base.water
+        if args.drag_integration is not None and water is not None:
+            water = dataclasses.replace(water, drag_integration=args.drag_integration)
         try:
-            evaluators.append((dt, sub, Evaluator(dataclasses.replace(base, simulation=sim), capacity=1, device="cpu")))
+            scene = dataclasses.replace(base, simulation=sim, water=water)
+            evaluators.append((dt, sub, Evaluator(scene, capacity=1, device="cpu")))
+            if args.random_networks:
+                batched.append((dt, Evaluator(scene, capacity=args.random_networks, device="cpu")))
         except ValueError as err:
             p.error(f"--dts {dt:g}: {err}; leave that step out")
     curves = {}
     print(
         f"{args.scene} ({base.simulation.joint_solver if args.joint_solver is None else args.joint_solver} hinge "
-        f"projection): open-loop wave a={args.amplitude}, f={args.frequency} Hz, lag={args.lag} rad; "
+        f"projection, {base.water.drag_integration if args.drag_integration is None else args.drag_integration} "
+        f"drag): open-loop wave a={args.amplitude}, f={args.frequency} Hz, lag={args.lag} rad; "
         f"control every {args.control_dt} s, {args.seconds} s"
     )
     print(
@@ -95,8 +125,35 @@ def main(argv=None) -> int:
         curves[dt] = res.recording.distance[:, 0]
         rows.append((dt, sub, res.fitness[0], res.final_distance[0]))
     for dt, sub, fit, final in rows:
-        ref = next((curves[q] for q in curves if abs(q - dt / 4) < 1e-12), None)
+        ref = next((curves[q] for q in curves if abs(q - dt / 4) < 1e-6 * dt), None)
         dev = f"{np.max(np.abs(curves[dt] - ref)) / ref[0]:.4f}" if ref is not None else "-"
         dfit = f"{abs(curves[dt].sum() - ref.sum()) / ref.sum():.4f}" if ref is not None else "-"
         print(f"{dt:>10.6g} {sub:>8d} {fit:>10.3f} {final:>12.4f} {dev:>22} {dfit:>15}")
+    if args.random_networks:
+        _random_networks(args, batched)
     return 0
+
+
+def _random_networks(args, evaluators) -> None:
+    """Seeded random closed-loop networks at every step: failures, and fitness deviations from the run at dt / 4."""
+    shape = evaluators[0][1].shape
+    rng = np.random.default_rng(args.seed)
+    genomes = rng.normal(0.0, args.genome_scale, size=(args.random_networks, shape.genome_size))
+    print(
+        f"{args.random_networks} random networks (weights N(0, {args.genome_scale:g}), seed {args.seed}), closed loop"
+    )
+    print(f"{'dt (s)':>10} {'failed':>7} {'median |dF|/F vs dt/4':>22} {'max |dF|/F vs dt/4':>19}")
+    fits = {}
+    failed = {}
+    for dt, ev in evaluators:
+        res = ev.evaluate(genomes)
+        fits[dt], failed[dt] = res.fitness, res.failed
+    for dt in fits:
+        ref = next((q for q in fits if abs(q - dt / 4) < 1e-6 * dt), None)
+        med = big = "-"
+        if ref is not None:
+            ok = ~(failed[dt] | failed[ref])
+            if ok.any():
+                rel = np.abs(fits[dt][ok] - fits[ref][ok]) / fits[ref][ok]
+                med, big = f"{np.median(rel):.4f}", f"{np.max(rel):.4f}"
+        print(f"{dt:>10.6g} {int(failed[dt].sum()):>7d} {med:>22} {big:>19}")

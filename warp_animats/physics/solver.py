@@ -6,8 +6,9 @@ projected Gauss-Seidel style (XPBD with start-of-step lever arms, ``kernels/arti
 ``state_out`` (pose, twist and twist history); it reads ``control.hinge_target`` for servo hinges. One thread owns
 one copy, so results do not depend on the order threads run in. Second order where nothing impacts; servo drives
 are first order. With added mass (``Model.has_added_mass``) both run as their effective-3x3-mass variants
-(``kernels/added_mass.py``, ``articulation.solve_hinges_added_mass``; ``docs/design/added_mass.md``). Rationale
-and measurements: ``docs/design/physics.md``.
+(``kernels/added_mass.py``, ``articulation.solve_hinges_added_mass``; ``docs/design/added_mass.md``). Given
+``Solver.inverse_mass6`` (implicit drag) the direct projection moves each body with that 6x6 inverse mass.
+Rationale and measurements: ``docs/design/physics.md``.
 """
 
 from __future__ import annotations
@@ -66,6 +67,11 @@ class Solver:
     Args:
         model: The model.
         config: Time-step options.
+
+    Attributes:
+        inverse_mass6: None, or each body's inverse mass with which the direct projection moves it,
+            spatial_matrix [B], world frame (rows and columns angular then linear; ``(M - dt J / 2)^-1`` of the
+            implicit drag, written every step by ``water.eval_implicit_drag``). Needs ``solver="direct"``.
     """
 
     def __init__(self, model: Model, config: SolverConfig | None = None):
@@ -78,6 +84,8 @@ class Solver:
         self._inv_inertia_w = wp.zeros(n, dtype=wp.mat33, device=d)
         # with added mass: the world-frame 3x3 effective inverse masses of the hinge projection
         self._inv_mass_w = wp.zeros(n, dtype=wp.mat33, device=d) if model.has_added_mass else None
+        self.inverse_mass6: wp.array | None = None
+        self._no_mass6 = wp.zeros(1, dtype=wp.spatial_matrix, device=d)
         if self.config.solver == "direct":  # the direct solve's per-copy scratch (rows, their Jacobians, a matrix)
             nh = max(model.hinge_count, 1)
             rows = direct_kernels.ROWS_PER_HINGE * max(model.hinges_per_copy, 1)
@@ -155,8 +163,16 @@ class Solver:
             state_out.body_qd_last,
         ]
         sizes = [m.hinges_per_copy, m.bodies_per_copy]
+        if self.inverse_mass6 is not None and self.config.solver != "direct":
+            raise ValueError(
+                "Solver.inverse_mass6 (implicit drag) needs SolverConfig.solver = 'direct' ([simulation] joint_solver)"
+            )
         if self.config.solver == "direct":  # kernels/articulation_direct.py, with its scratch arrays
             kernel = direct_kernels.solve_hinges_direct_added_mass if added else direct_kernels.solve_hinges_direct
+            mass6 = self._no_mass6
+            if self.inverse_mass6 is not None:
+                kernel, mass6 = direct_kernels.solve_hinges_direct_mass6, self.inverse_mass6
+            inputs.insert(6, mass6)
             c = self.config
             inputs += [self._hinge_order, self._block_first, *sizes, c.newton_iterations, float(c.newton_tolerance)]
             scratch = [self._hinge_kind, self._hinge_factored, self._row_vec, self._row_rhs, self._row_sol, self._chol]

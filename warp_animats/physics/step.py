@@ -4,7 +4,9 @@ state, then the solver. ``World``, ``Evaluator`` and the benchmarks all run it, 
 Velocity-dependent forces are evaluated at the step's twist extrapolated to its start (``body_qd_force``), which
 makes the step second order in them. The first force stores into ``body_f`` (no clearing launch) and the others add
 to it, so the forces of a step never depend on what an earlier step left there. With added mass, the water's part
-ends with its Kirchhoff and Munk terms (``added_mass.eval_added_mass_forces``, docs/design/added_mass.md).
+ends with its Kirchhoff and Munk terms (``added_mass.eval_added_mass_forces``, docs/design/added_mass.md). With
+implicit drag (``Water.drag_integration``) the water reads the step's start twist and the step's wrenches are then
+rewritten (``water.eval_implicit_drag``) so that the solver's velocity step is linearly implicit in the drag.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from .. import added_mass
 from ..kernels import articulation as articulation_kernels
 from ..kernels import joints as joint_kernels
 from ..muscles import MuscleArrays, eval_muscles
-from ..water import TriangleArrays, Water, eval_water
+from ..water import TriangleArrays, Water, eval_implicit_drag, eval_water
 from .model import Model
 from .solver import Solver
 from .state import Control, State
@@ -70,6 +72,9 @@ class PhysicsStep:
         body_qd_force: The twist at which the last evaluated forces read velocities, spatial_vector [B], world.
         added_mass_terms: Whether a model with added mass gets its Kirchhoff and Munk terms (default True; False
             only to measure their effect), read by every later step and recording.
+        implicit_drag: Whether the water's drag is integrated linearly implicitly (``Water.drag_integration``).
+        drag_jac: The drag Jacobians of the last evaluated forces, spatial_matrix [B], body frame (None unless
+            ``implicit_drag``).
     """
 
     def __init__(
@@ -88,11 +93,21 @@ class PhysicsStep:
         self.force_terms: list[ForceTerm] = []
         self.body_qd_force = wp.zeros(model.body_count, dtype=wp.spatial_vector, device=model.device)
         self.added_mass_terms = True
+        self.implicit_drag = water is not None and water.drag_integration == "implicit"
+        self.drag_jac = None
+        if self.implicit_drag:  # the projection then moves each body with its drag-augmented 6x6 inverse mass
+            if solver.config.solver != "direct" and model.hinges_per_copy > 0:
+                raise ValueError(
+                    "drag_integration = 'implicit' ([water]) needs joint_solver = 'direct' ([simulation]): the hinge "
+                    "projection must move the bodies with the drag's implicit mass"
+                )
+            self.drag_jac = wp.zeros(model.body_count, dtype=wp.spatial_matrix, device=model.device)
+            solver.inverse_mass6 = wp.zeros(model.body_count, dtype=wp.spatial_matrix, device=model.device)
 
     def parts(self, state_in: State, state_out: State, control: Control, dt: float) -> dict[str, list]:
         """The recorded launches of one step by part, in the order a step runs them: ``force_velocity``,
-        ``water``, ``muscles``, ``hinge_torques``, ``force_terms``, ``solver`` (for profiling; :meth:`record`
-        runs them all)."""
+        ``water``, ``muscles``, ``hinge_torques``, ``force_terms``, ``implicit_drag`` (with implicit drag),
+        ``solver`` (for profiling; :meth:`record` runs them all)."""
         return self._parts(state_in, state_out, control, dt, record=True)
 
     def record(self, state_in: State, state_out: State, control: Control, dt: float) -> list:
@@ -123,9 +138,11 @@ class PhysicsStep:
             ]
         }
         if self.water is not None:
+            # implicit drag: at the step's start twist (the implicit step then takes it to the positions' time)
+            qd = state.body_qd if self.implicit_drag else self.body_qd_force
             parts["water"] = eval_water(
-                self.water, self.triangles, state.body_q, self.body_qd_force, m.body_com, state.body_f,
-                overwrite=True, record=record,
+                self.water, self.triangles, state.body_q, qd, m.body_com, state.body_f,
+                overwrite=True, drag_jac=self.drag_jac, record=record,
             )
         else:
             parts["water"] = [_Call(state.body_f.zero_)]
@@ -152,6 +169,12 @@ class PhysicsStep:
 
     def _parts(self, state_in, state_out, control, dt, *, record) -> dict[str, list]:
         parts = self._forces(state_in, control, record=record)
+        if self.implicit_drag:  # every force is in: the step's velocity change made linearly implicit in the drag
+            launches = eval_implicit_drag(
+                self.model, state_in.body_q, state_in.body_qd, self.drag_jac, state_in.body_f, dt,
+                inverse_mass6=self.solver.inverse_mass6, record=record,
+            )
+            parts["implicit_drag"] = launches or []
         if record:
             parts["solver"] = self.solver.record_step(state_in, state_out, control, dt)
         else:

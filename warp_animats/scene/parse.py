@@ -19,6 +19,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from .spec import (
+    DRAG_INTEGRATIONS,
     DRAG_RULES,
     DRIVE_MODELS,
     JOINT_SOLVERS,
@@ -274,6 +275,9 @@ def parse_scene(data: dict, *, file: str = "<scene>") -> Scene:
         surface_height=r.num("surface_height", water_default("surface_height"), required=False),
         drag_rule=r.str("drag_rule", water_default("drag_rule"), required=False, choices=DRAG_RULES),
         added_mass=r.num("added_mass", default_of(Water, "added_mass"), required=False, nonneg=True),
+        drag_integration=r.str(
+            "drag_integration", water_default("drag_integration"), required=False, choices=DRAG_INTEGRATIONS
+        ),
     )
     r.done()
     water = Water(**water_kwargs)

@@ -15,6 +15,7 @@ import numpy as np
 from ..transforms import quat_multiply
 
 __all__ = [
+    "DRAG_INTEGRATIONS",
     "DRAG_RULES",
     "DRIVE_MODELS",
     "JOINT_SOLVERS",
@@ -43,6 +44,9 @@ __all__ = [
 #: Drag rules of :class:`Water` (``[water] drag_rule``): the paper's eq. 3 at each triangle's centroid, or the same
 #: law integrated exactly over each triangle (docs/design/water.md).
 DRAG_RULES = ("centroid", "exact")
+#: Time integration of the drag (``[water] drag_integration``): explicit (the wrench at the step's velocity), or
+#: linearly implicit with the drag's exact Jacobian (docs/design/water.md, "Implicit drag").
+DRAG_INTEGRATIONS = ("explicit", "implicit")
 #: Hinge projections (``[simulation] joint_solver``): Gauss-Seidel passes over the hinges (``joint_iterations`` of
 #: them), or all of an animat's hinges solved jointly each step (docs/design/throughput.md, "A direct hinge solve").
 JOINT_SOLVERS = ("gauss_seidel", "direct")
@@ -120,6 +124,9 @@ class Water:
         added_mass: The water's added mass, as a multiple of each body's ideal-fluid tensors (from its shape and
             ``density``; ``warp_animats.added_mass``), dimensionless >= 0: 0 (default, the paper's model) off, 1 the
             ideal fluid's; integrated implicitly in each body's effective mass (docs/design/added_mass.md).
+        drag_integration: ``"explicit"`` (default: the drag wrench at the step's velocity) or ``"implicit"`` (the
+            pressure drag linearly implicit, ``(M - dt dF/dv)`` in each body's velocity step: stable however stiff
+            the drag of a light body; skin friction stays explicit; docs/design/water.md, "Implicit drag").
     """
 
     density: float = 1000.0
@@ -132,11 +139,15 @@ class Water:
     buoyancy: bool = True
     drag_rule: str = "centroid"
     added_mass: float = 0.0
+    drag_integration: str = "explicit"
 
     def __post_init__(self):
         if not isinstance(self.drag_rule, str) or self.drag_rule not in DRAG_RULES:
             allowed = ", ".join(repr(r) for r in DRAG_RULES)
             raise ValueError(f"Water.drag_rule must be one of {allowed}, got {self.drag_rule!r}")
+        if not isinstance(self.drag_integration, str) or self.drag_integration not in DRAG_INTEGRATIONS:
+            allowed = ", ".join(repr(r) for r in DRAG_INTEGRATIONS)
+            raise ValueError(f"Water.drag_integration must be one of {allowed}, got {self.drag_integration!r}")
         for name in ("density", "drag_coefficient", "gravity"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0.0:
