@@ -155,7 +155,7 @@ def time_parts(ev: Evaluator, steps: int) -> Parts:
     parts = w.physics.parts(w.state, w.next_state, w.control, sim.dt)
 
     def replay(*names):
-        launches = [x for name in names for x in parts[name]]
+        launches = [x for name in names for x in parts.get(name, [])]
 
         def run():
             for launch in launches:
@@ -167,7 +167,7 @@ def time_parts(ev: Evaluator, steps: int) -> Parts:
         water=_seconds_per_call(replay("water"), steps, d),
         muscles=_seconds_per_call(replay("muscles", "hinge_torques"), steps, d),
         network=_seconds_per_call(ev.sense_and_act, control_calls, d) / sim.substeps,
-        integrator=_seconds_per_call(replay("solver"), steps, d),
+        integrator=_seconds_per_call(replay("implicit_drag", "solver"), steps, d),
         other=_seconds_per_call(replay("force_velocity", "force_terms"), steps, d)
         + _seconds_per_call(ev.track, control_calls, d) / sim.substeps,
     )

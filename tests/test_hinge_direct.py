@@ -92,6 +92,8 @@ def _gentle_wave(n_outputs):
 
 def test_a_fish_rollout_agrees_with_a_converged_gauss_seidel_projection(device):
     scene = scene_with_episode(load_scene("plate_fish"), 0.3)
+    # the projections compared with the drag explicit (Gauss-Seidel cannot take the implicit drag's 6x6 masses)
+    scene = dataclasses.replace(scene, water=dataclasses.replace(scene.water, drag_integration="explicit"))
     runs = {}
     for name, solver, passes in (("gs64", "gauss_seidel", 64), ("direct", "direct", 2)):
         sim = dataclasses.replace(scene.simulation, dt=0.0025, substeps=8, joint_iterations=passes, joint_solver=solver)
@@ -188,6 +190,8 @@ def test_a_free_chain_keeps_its_linear_momentum_and_energy(device):
 
 def test_the_added_mass_model_is_solved_directly_too(device):
     scene = scene_with_episode(load_scene("plate_fish_added_mass"), 0.1)
+    # the projections compared with the drag explicit (Gauss-Seidel cannot take the implicit drag's 6x6 masses)
+    scene = dataclasses.replace(scene, water=dataclasses.replace(scene.water, drag_integration="explicit"))
     runs = {}
     for name, solver, passes in (("gs64", "gauss_seidel", 64), ("direct", "direct", 2)):
         sim = dataclasses.replace(scene.simulation, dt=0.0025, substeps=8, joint_iterations=passes, joint_solver=solver)

@@ -296,18 +296,22 @@ def test_the_angular_velocity_makes_the_steps_turn(device):
 
 def test_a_frog_with_stiff_short_muscles_stays_finite_under_bang_bang_commands(device):
     # the muscles at the corner of the reproduction's evolved ranges (k = 100 1/m, natural length 0.8 of the scene's)
-    # under random 0/1 commands, at the CPU budget's 1.25-ms step: the light foot and fin spin fast while the
-    # hinges correct them hard. Measured: 0 of 16 copies fail (NaN or faster than 50 m/s); with 0.2.0's orientation
-    # update (the corrections composed onto the turn, the velocity from their sum) 16 of 16 did, 35 of 40 over 2 s
+    # under random 0/1 commands, at half the scene's 2.5 ms: the light foot and fin spin fast while the hinges
+    # correct them hard. Measured: 0 of 16 copies fail (NaN or faster than 50 m/s) at 1.25 ms with the scene's direct
+    # solve and implicit drag (and at 0.625 ms); at the scene's 2.5 ms 3 of 16 do (explicit drag: 15), the muscles'
+    # explicit stiffness at 10x the scene's; 0.3.0's 8 Gauss-Seidel passes at 1.25 ms: 0; with 0.2.0's orientation
+    # update (the corrections composed onto the turn, the velocity from their sum) 16 of 16 did
     import dataclasses
 
     from warp_animats.rollout import Evaluator
-    from warp_animats.run import scene_with_episode, scene_with_step_multiplied
+    from warp_animats.run import scene_with_episode
     from warp_animats.scene import load_scene
 
-    scene = scene_with_episode(scene_with_step_multiplied(load_scene("frog"), 2), 2.0)
+    scene = scene_with_episode(load_scene("frog"), 2.0)
     muscles = [dataclasses.replace(m, stiffness=100.0, rest_length_scale=0.8) for m in scene.muscles]
-    scene = dataclasses.replace(scene, muscles=tuple(muscles))
+    sim = scene.simulation
+    half = dataclasses.replace(sim, dt=sim.dt / 2, substeps=sim.substeps * 2)
+    scene = dataclasses.replace(scene, muscles=tuple(muscles), simulation=half)
     n = 16
     ev = Evaluator(scene, capacity=n, device=device)
     steps = scene.simulation.control_steps

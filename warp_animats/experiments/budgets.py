@@ -48,13 +48,13 @@ FISH = ("muscle_fish", "direct_fish")
 
 #: The CPU budget (2 cores, well under an hour for 15 runs): the fish get the paper's population and episode with 20
 #: of its 50 generations; the frog gets the fish's population (10 neurons per subpopulation instead of 500) and 15
-#: generations instead of 500. All at twice the scenes' physics step (1.25 instead of 0.625 ms: half the CPU time;
-#: the muscle fish's distance curve then moves 1.6-3.2 % of its start distance instead of < 1 %, see
-#: ``scripts/timestep_study.py``); the robustness table re-simulates every best network at 1/2 and 1/4 of it.
+#: generations instead of 500. At the scenes' own physics steps (0.4.0: 10 ms for the muscle fish, 2.5 ms for the
+#: frog, 0.625 ms for the servo-driven fish; each within the step study's 1 % criterion; 0.3.0 ran at twice the
+#: scenes' 0.625 ms); the robustness table re-simulates every best network at 1/2 and 1/4 of it.
 CPU_BUDGET = {
-    "muscle_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 2},
-    "direct_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 2},
-    "frog": {"generations": 15, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 2},
+    "muscle_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 1},
+    "direct_fish": {"generations": 20, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 1},
+    "frog": {"generations": 15, "subpop_size": 10, "trials": 10, "episode_seconds": 10.0, "step_multiple": 1},
 }
 
 
@@ -148,8 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scene-step",
         action="store_true",
-        help="evolve at the scenes' own physics step instead of the CPU budget's twice-coarser one (about twice the "
-        "time); scale '<scale>-scenestep' with its own folders and report markers",
+        help="evolve at the scenes' own physics step (since 0.4.0 the CPU budget's too: the option only names the "
+        "scale '<scale>-scenestep', with its own folders and report markers)",
     )
     add_evolve_muscle_option(
         p, where=" in the muscle-driven experiments (scale '<scale>-muscles' with its own folders and report markers)"

@@ -323,8 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--step-multiple",
         type=positive_int,
-        default=2,
-        help="physics step = the scene's dt times this (default: 2, the reproduction's 1.25 ms)",
+        default=1,
+        help="physics step = the scene's dt times this (default: 1, the scene's own step, as the reproduction's)",
     )
     p.add_argument(
         "--subpop-size",

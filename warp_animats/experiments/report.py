@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .budgets import EXPERIMENTS, FISH, ROOT, experiment_scene, scene_source, shown_path
+from .budgets import EXPERIMENTS, FISH, ROOT, scene_source, shown_path
 from .report_baselines import (
     diagnostics_section,
     fish_baseline_section,
@@ -156,9 +156,11 @@ def report_header(results: dict) -> str:
     water = results.get("water")  # reports before 0.3.0 do not record it: the centroid rule
     rules = "" if not water else "; water drag rule " + ", ".join(
         f"`{w['drag_rule']}` ({e}: "
+        + ("" if "drag_integration" not in w else f"{w['drag_integration']} drag, ")  # recorded from 0.4.0
         + ("" if "added_mass" not in w else f"added mass {w['added_mass']:g}, ")  # recorded from 0.3.0's last
-        + f"mesh_segments {w['mesh_segments']}, ellipsoid_subdivisions {w['ellipsoid_subdivisions']}, dt "
-        f"{1e3 * w['dt']:g} ms)"
+        + f"mesh_segments {w['mesh_segments']}, ellipsoid_subdivisions {w['ellipsoid_subdivisions']}, "
+        + ("" if "joint_solver" not in w else f"{w['joint_solver']} hinge projection, ")
+        + f"dt {1e3 * w['dt']:g} ms)"
         for e, w in water.items()
     )
     return (
@@ -174,6 +176,19 @@ def failed_evaluations(runs_e: list) -> str:
     failed = sum(r["summary"]["failed_copies"] for r in runs_e)
     total = sum(r["summary"]["evaluations"] for r in runs_e)
     return f"{failed} ({100 * failed / total:.2g} %)" if total else ""
+
+
+#: The physics step of every shipped scene before 0.4.0, s (reports of those versions may not record theirs).
+SCENE_DT_BEFORE_0_4 = 0.000625
+
+
+def recorded_dt(results: dict, experiment: str) -> float:
+    """The physics step an experiment ran at, s: as its results recorded it (from 0.3.0's last reports), else the
+    scenes' step of the versions before 0.4.0 times the budget's step multiple."""
+    water = (results.get("water") or {}).get(experiment)
+    if water and "dt" in water:
+        return float(water["dt"])
+    return SCENE_DT_BEFORE_0_4 * int(results["settings"]["budget"][experiment].get("step_multiple", 1))
 
 
 def budget_section(results: dict) -> list[str]:
@@ -196,7 +211,7 @@ def budget_section(results: dict) -> list[str]:
                 b["subpop_size"] * b["trials"],
                 evals,
                 b["episode_seconds"],
-                f"{experiment_scene(e, s).simulation.dt * 1e3:g}",
+                f"{recorded_dt(results, e) * 1e3:g}",
                 len(r),
                 failed_evaluations(r),
                 f"{wall / 60:.1f}",

@@ -47,14 +47,16 @@ def splice(markdown: Path, scale: str, text: str) -> bool:
 
 
 def water_settings(scene) -> dict:
-    """How an experiment's water acts: its drag rule, added-mass scale, mesh resolution and physics step (named in
-    the report)."""
+    """How an experiment's water acts and is stepped: its drag rule and integration, added-mass scale, mesh
+    resolution, hinge projection and physics step (named in the report)."""
     sim = scene.simulation
     return {
         "drag_rule": scene.water.drag_rule,
+        "drag_integration": scene.water.drag_integration,
         "added_mass": float(scene.water.added_mass),
         "mesh_segments": sim.mesh_segments,
         "ellipsoid_subdivisions": sim.ellipsoid_subdivisions,
+        "joint_solver": sim.joint_solver,
         "dt": sim.dt,
     }
 
