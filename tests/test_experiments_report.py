@@ -38,6 +38,23 @@ def test_a_report_names_the_water_drag_rule_each_experiment_used():
     assert "drag rule" not in report.report_header(results)  # reports made before 0.3.0 recorded none
 
 
+def test_a_report_names_the_drag_integration_projection_and_step_each_experiment_recorded():
+    settings = {"scale": "cpu", "device": "cpu", "workers": 2, "seeds": [0], "docs": "docs/experiments",
+                "budget": {"frog": {"step_multiple": 2}, "muscle_fish": {"step_multiple": 1}}}
+    water = {
+        "muscle_fish": {"drag_rule": "exact", "drag_integration": "implicit", "added_mass": 0.0, "mesh_segments": 1,
+                        "ellipsoid_subdivisions": 1, "joint_solver": "direct", "dt": 0.01},
+    }
+    results = {"command": "c", "versions": {"warp_animats": "0.4.0"}, "settings": settings, "finished": "now"}
+    line = report.report_header(results | {"water": water})
+    assert ("`exact` (muscle_fish: implicit drag, added mass 0, mesh_segments 1, ellipsoid_subdivisions 1, direct "
+            "hinge projection, dt 10 ms)") in line
+    # the budget table's step: the recorded one, else the scenes' 0.625 ms of the versions before 0.4.0 times the
+    # step multiple (the scenes' own step today is not what an old report ran at)
+    assert report.recorded_dt(results | {"water": water}, "muscle_fish") == 0.01
+    assert report.recorded_dt(results | {"water": water}, "frog") == 0.00125
+
+
 def test_a_report_counts_the_failed_evaluations_of_an_experiments_runs():
     runs = [{"summary": {"failed_copies": f, "evaluations": 1500}} for f in (16, 11, 0)]
     assert report.failed_evaluations(runs) == "27 (0.6 %)"

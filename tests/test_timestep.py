@@ -376,3 +376,19 @@ def test_evaluating_the_forces_twice_between_steps_changes_nothing(device):
     world.eval_forces(world.state)
     np.testing.assert_array_equal(world.physics.body_qd_force.numpy(), first)
     assert np.abs(first - world.state.body_qd.numpy()).max() > 1e-6  # the history is in use: not the plain twist
+
+
+def test_the_step_study_counts_random_networks_that_fail_and_refuses_bad_options(capsys):
+    from warp_animats.experiments.timestep import main
+
+    args = ["--dts", "0.01", "0.0025", "--seconds", "0.2", "--random-networks", "3", "--genome-scale", "3"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "3 random networks (weights N(0, 3), seed 0), closed loop" in out
+    rows = [line.split() for line in out.splitlines() if line.split()[:1] == ["0.01"]]
+    assert len(rows) == 2 and rows[1][1] == "0"  # the open-loop row, then the random networks': none failed
+    for bad, field in ((["--random-networks", "-1"], "--random-networks"), (["--genome-scale", "0"], "--genome-scale"),
+                       (["--drag-integration", "semi"], "--drag-integration")):
+        with pytest.raises(SystemExit) as err:
+            main(["--dts", "0.01", *bad])
+        assert err.value.code == 2 and field in capsys.readouterr().err
