@@ -207,7 +207,12 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             n2 = wp.cross(a0, n1)
             Ip = wp.mat33(0.0)
             Ic = wp.mat33(0.0)
-            if wp.static(not mass6):
+            Wp = wp.spatial_matrix()
+            Wc = wp.spatial_matrix()
+            if wp.static(mass6):
+                Wp = body_inv_mass6[bp]
+                Wc = body_inv_mass6[bc]
+            else:
                 Ip = body_inv_inertia_w[bp]
                 Ic = body_inv_inertia_w[bc]
             for k in range(ROWS_PER_HINGE):
@@ -237,8 +242,8 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 row_vec[o + 2] = lc
                 row_vec[o + 3] = ac
                 if wp.static(mass6):  # (angular, linear) moves of a unit multiplier: W (J_a, J_l)
-                    mp = body_inv_mass6[bp] * wp.spatial_vector(ap, lp)
-                    mc = body_inv_mass6[bc] * wp.spatial_vector(ac, lc)
+                    mp = Wp * wp.spatial_vector(ap, lp)
+                    mc = Wc * wp.spatial_vector(ac, lc)
                     row_vec[o + 4] = wp.spatial_bottom(mp)
                     row_vec[o + 5] = wp.spatial_top(mp)
                     row_vec[o + 6] = wp.spatial_bottom(mc)

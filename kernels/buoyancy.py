@@ -81,6 +81,69 @@ def edge_cut(a: wp.vec3, b: wp.vec3, ea: float, eb: float):
 
 
 @wp.func
+def corner_depths(depth: float, up: wp.vec3, v0: wp.vec3, v1: wp.vec3, v2: wp.vec3):
+    """Each corner's depth below the surface, given the frame origin's ``depth`` and the up direction ``up``."""
+    return depth - wp.dot(up, v0), depth - wp.dot(up, v1), depth - wp.dot(up, v2)
+
+
+@wp.func
+def odd_sign_first(p0: wp.vec3, p1: wp.vec3, p2: wp.vec3, u0: float, u1: float, u2: float, lone: bool):
+    """The corners and their values turned so that the one whose sign (``u > 0``) differs from the other two comes
+    first: the lone positive one (``lone``) or the lone non-positive one (branch-free selects)."""
+    odd0 = (u0 > 0.0) == lone
+    odd1 = (u1 > 0.0) == lone
+    pk = wp.where(odd0, p0, wp.where(odd1, p1, p2))
+    pj = wp.where(odd0, p1, wp.where(odd1, p2, p0))
+    pl = wp.where(odd0, p2, wp.where(odd1, p0, p1))
+    uk = wp.where(odd0, u0, wp.where(odd1, u1, u2))
+    uj = wp.where(odd0, u1, wp.where(odd1, u2, u0))
+    ul = wp.where(odd0, u2, wp.where(odd1, u0, u1))
+    return pk, pj, pl, uk, uj, ul
+
+
+@wp.func
+def wet_pieces(v0: wp.vec3, v1: wp.vec3, v2: wp.vec3, e0: float, e1: float, e2: float, area: float):
+    """The part of a triangle under water (depth ``e >= 0``) as at most two triangles: their count, then each one's
+    corners and area (the second unused below two). A lone wet corner gives one, a lone dry corner a quad of two."""
+    n = int(0)
+    a0 = v0
+    b0 = v1
+    c0 = v2
+    s0 = area
+    a1 = v0
+    b1 = v1
+    c1 = v2
+    s1 = float(0.0)
+    n_wet = wet_corners(e0, e1, e2)
+    if n_wet == 3:
+        n = 1
+    elif n_wet > 0:
+        lone_wet = n_wet == 1
+        a, b, c, ea, eb, ec = odd_corner_first(v0, v1, v2, e0, e1, e2, lone_wet)
+        t_ab = ea / (ea - eb)
+        t_ac = ea / (ea - ec)
+        pab = a + (b - a) * t_ab
+        pac = a + (c - a) * t_ac
+        if lone_wet:
+            n = 1
+            a0 = a
+            b0 = pab
+            c0 = pac
+            s0 = area * t_ab * t_ac
+        else:
+            n = 2
+            a0 = b
+            b0 = c
+            c0 = pac
+            s0 = area * (1.0 - t_ac)
+            a1 = b
+            b1 = pac
+            c1 = pab
+            s1 = area * t_ac * (1.0 - t_ab)
+    return n, a0, b0, c0, s0, a1, b1, c1, s1
+
+
+@wp.func
 def submerged_pressure(
     v0: wp.vec3,
     v1: wp.vec3,

@@ -12,7 +12,7 @@ maximal-coordinate integrators, see ``warp_animats.physics``.
 
 import warp as wp
 
-from .buoyancy import odd_corner_first, pressure_on_triangle, submerged_pressure, wet_corners
+from .buoyancy import corner_depths, odd_sign_first, pressure_on_triangle, submerged_pressure, wet_pieces
 from .water_implicit import assemble_jacobian, face_blocks, leading_moments
 
 
@@ -136,15 +136,7 @@ def leading_drag(
         w = drag_integral(p0, p1, p2, u0, u1, u2, area, normal, k_quad, c_lin)
     if n_lead > 0 and n_lead < 3:
         lone = n_lead == 1
-        # the corner whose sign differs from the other two, first (branch-free selects)
-        odd0 = (u0 > 0.0) == lone
-        odd1 = (u1 > 0.0) == lone
-        pk = wp.where(odd0, p0, wp.where(odd1, p1, p2))
-        pj = wp.where(odd0, p1, wp.where(odd1, p2, p0))
-        pl = wp.where(odd0, p2, wp.where(odd1, p0, p1))
-        uk = wp.where(odd0, u0, wp.where(odd1, u1, u2))
-        uj = wp.where(odd0, u1, wp.where(odd1, u2, u0))
-        ul = wp.where(odd0, u2, wp.where(odd1, u0, u1))
+        pk, pj, pl, uk, uj, ul = odd_sign_first(p0, p1, p2, u0, u1, u2, lone)
         c = corner_integral(pk, pj, pl, uk, uj, ul, area, normal, k_quad, c_lin)
         w = wp.where(lone, c, w - c)
     return w
@@ -229,23 +221,11 @@ def exact_drag(
         A spatial vector (moment about the frame origin, force).
     """
     w = wp.spatial_vector()
-    n_wet = wet_corners(e0, e1, e2)
-    if n_wet == 3:
-        w = wet_piece_drag(v0, v1, v2, area, vel, omega, normal, k_quad, c_lin, k_skin)
-    elif n_wet > 0:
-        lone_wet = n_wet == 1
-        a, b, c, ea, eb, ec = odd_corner_first(v0, v1, v2, e0, e1, e2, lone_wet)
-        t_ab = ea / (ea - eb)
-        t_ac = ea / (ea - ec)
-        pab = a + (b - a) * t_ab
-        pac = a + (c - a) * t_ac
-        if lone_wet:
-            w = wet_piece_drag(a, pab, pac, area * t_ab * t_ac, vel, omega, normal, k_quad, c_lin, k_skin)
-        else:
-            w = wet_piece_drag(b, c, pac, area * (1.0 - t_ac), vel, omega, normal, k_quad, c_lin, k_skin)
-            w = w + wet_piece_drag(
-                b, pac, pab, area * t_ac * (1.0 - t_ab), vel, omega, normal, k_quad, c_lin, k_skin
-            )
+    n, a0, b0, c0, s0, a1, b1, c1, s1 = wet_pieces(v0, v1, v2, e0, e1, e2, area)
+    if n > 0:
+        w = wet_piece_drag(a0, b0, c0, s0, vel, omega, normal, k_quad, c_lin, k_skin)
+    if n > 1:
+        w = w + wet_piece_drag(a1, b1, c1, s1, vel, omega, normal, k_quad, c_lin, k_skin)
     return w
 
 
@@ -274,29 +254,15 @@ def drag_moments_exact(
     a1 = wp.vec3(0.0)
     a2 = wp.mat33(0.0)
     if has_surface != 0 and depth[1] > 0.0:
-        e0 = depth[0] - wp.dot(up_b, v0)
-        e1 = depth[0] - wp.dot(up_b, v1)
-        e2 = depth[0] - wp.dot(up_b, v2)
-        n_wet = wet_corners(e0, e1, e2)
-        if n_wet == 3:
-            a0, a1, a2 = wet_piece_moments(v0, v1, v2, area, vel, omega, normal, k_quad, c_lin)
-        elif n_wet > 0:
-            lone_wet = n_wet == 1
-            a, b, c, ea, eb, ec = odd_corner_first(v0, v1, v2, e0, e1, e2, lone_wet)
-            t_ab = ea / (ea - eb)
-            t_ac = ea / (ea - ec)
-            pab = a + (b - a) * t_ab
-            pac = a + (c - a) * t_ac
-            if lone_wet:
-                a0, a1, a2 = wet_piece_moments(a, pab, pac, area * t_ab * t_ac, vel, omega, normal, k_quad, c_lin)
-            else:
-                a0, a1, a2 = wet_piece_moments(b, c, pac, area * (1.0 - t_ac), vel, omega, normal, k_quad, c_lin)
-                b0, b1, b2 = wet_piece_moments(
-                    b, pac, pab, area * t_ac * (1.0 - t_ab), vel, omega, normal, k_quad, c_lin
-                )
-                a0 = a0 + b0
-                a1 = a1 + b1
-                a2 = a2 + b2
+        e0, e1, e2 = corner_depths(depth[0], up_b, v0, v1, v2)
+        n, p0, q0, r0, s0, p1, q1, r1, s1 = wet_pieces(v0, v1, v2, e0, e1, e2, area)
+        if n > 0:
+            a0, a1, a2 = wet_piece_moments(p0, q0, r0, s0, vel, omega, normal, k_quad, c_lin)
+        if n > 1:
+            b0, b1, b2 = wet_piece_moments(p1, q1, r1, s1, vel, omega, normal, k_quad, c_lin)
+            a0 = a0 + b0
+            a1 = a1 + b1
+            a2 = a2 + b2
     else:
         a0, a1, a2 = wet_piece_moments(v0, v1, v2, area, vel, omega, normal, k_quad, c_lin)
     return a0, a1, a2
@@ -311,9 +277,7 @@ def drag_moments_centroid(
     leads (``s``: the wet area)."""
     wet = float(1.0)
     if has_surface != 0 and depth[1] > 0.0:
-        e0 = depth[0] - wp.dot(up_b, v0)
-        e1 = depth[0] - wp.dot(up_b, v1)
-        e2 = depth[0] - wp.dot(up_b, v2)
+        e0, e1, e2 = corner_depths(depth[0], up_b, v0, v1, v2)
         _w, wet = submerged_pressure(v0, v1, v2, e0, e1, e2, 0.0)
     u = wp.dot(vel + wp.cross(omega, centroid), normal)
     a0 = float(0.0)
@@ -349,18 +313,14 @@ def triangle_wrench_centroid(
     if buoyancy_mode != 0 and depth[1] > 0.0:
         # depth below the surface; without one, relative to the centre of mass (the constant part of the pressure
         # integrates to zero over a closed mesh, and keeping it small keeps float32 exact)
-        e0 = depth[0] - wp.dot(up_b, v0)
-        e1 = depth[0] - wp.dot(up_b, v1)
-        e2 = depth[0] - wp.dot(up_b, v2)
+        e0, e1, e2 = corner_depths(depth[0], up_b, v0, v1, v2)
         if has_surface != 0:
             w, wet = submerged_pressure(v0, v1, v2, e0, e1, e2, rho * gravity)
         else:
             w = pressure_on_triangle(v0, v1, v2, e0, e1, e2, rho * gravity)
     elif has_surface != 0 and depth[1] > 0.0:
         # near the surface without pressure: still only the wet part feels drag
-        e0 = depth[0] - wp.dot(up_b, v0)
-        e1 = depth[0] - wp.dot(up_b, v1)
-        e2 = depth[0] - wp.dot(up_b, v2)
+        e0, e1, e2 = corner_depths(depth[0], up_b, v0, v1, v2)
         _w, wet = submerged_pressure(v0, v1, v2, e0, e1, e2, 0.0)
     if wet > 0.0:
         rel = vel + wp.cross(omega, centroid)
@@ -395,9 +355,7 @@ def triangle_wrench_exact(
     w = wp.spatial_vector()
     if depth[1] > 0.0 and (has_surface != 0 or buoyancy_mode != 0):
         # depth below the surface; without one, relative to the centre of mass (as in the centroid rule)
-        e0 = depth[0] - wp.dot(up_b, v0)
-        e1 = depth[0] - wp.dot(up_b, v1)
-        e2 = depth[0] - wp.dot(up_b, v2)
+        e0, e1, e2 = corner_depths(depth[0], up_b, v0, v1, v2)
         if has_surface != 0:
             if buoyancy_mode != 0:
                 w, _wet = submerged_pressure(v0, v1, v2, e0, e1, e2, rho * gravity)

@@ -15,6 +15,8 @@ Rationale and measurements: ``docs/design/water.md``, "Implicit drag".
 
 import warp as wp
 
+from .buoyancy import odd_sign_first
+
 
 @wp.func
 def piece_moments(p0: wp.vec3, p1: wp.vec3, p2: wp.vec3, w0: float, w1: float, w2: float, area: float):
@@ -62,14 +64,7 @@ def leading_moments(
         )
     if n_lead > 0 and n_lead < 3:
         lone = n_lead == 1
-        odd0 = (u0 > 0.0) == lone
-        odd1 = (u1 > 0.0) == lone
-        pk = wp.where(odd0, p0, wp.where(odd1, p1, p2))
-        pj = wp.where(odd0, p1, wp.where(odd1, p2, p0))
-        pl = wp.where(odd0, p2, wp.where(odd1, p0, p1))
-        uk = wp.where(odd0, u0, wp.where(odd1, u1, u2))
-        uj = wp.where(odd0, u1, wp.where(odd1, u2, u0))
-        ul = wp.where(odd0, u2, wp.where(odd1, u0, u1))
+        pk, pj, pl, uk, uj, ul = odd_sign_first(p0, p1, p2, u0, u1, u2, lone)
         t_j = uk / (uk - uj)
         t_l = uk / (uk - ul)
         c0, c1, c2 = piece_moments(
