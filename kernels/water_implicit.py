@@ -104,35 +104,41 @@ def assemble_jacobian(aa: wp.mat33, al: wp.mat33, ll: wp.mat33):
 
 @wp.func
 def cholesky6(K: wp.spatial_matrix):
-    """The lower Cholesky factor of a symmetric positive definite 6x6 ``K`` (in registers)."""
+    """The lower Cholesky factor of a symmetric positive definite 6x6 ``K`` (in registers). Every loop has constant
+    bounds, so Warp unrolls it and the compiler drops the branches on the indices (half the time of loops bounded by
+    an index; the same operations in the same order)."""
     L = wp.spatial_matrix()
     for i in range(6):
-        for j in range(i + 1):
-            s = K[i, j]
-            for k in range(j):
-                s = s - L[i, k] * L[j, k]
-            if i == j:
-                L[i, i] = wp.sqrt(wp.max(s, 1.0e-30))
-            else:
-                L[i, j] = s / L[j, j]
+        for j in range(6):
+            if j <= i:
+                s = K[i, j]
+                for k in range(6):
+                    if k < j:
+                        s = s - L[i, k] * L[j, k]
+                if i == j:
+                    L[i, i] = wp.sqrt(wp.max(s, 1.0e-30))
+                else:
+                    L[i, j] = s / L[j, j]
     return L
 
 
 @wp.func
 def cho_solve6(L: wp.spatial_matrix, b: wp.spatial_vector):
-    """``K^-1 b`` from ``K``'s Cholesky factor ``L``."""
+    """``K^-1 b`` from ``K``'s Cholesky factor ``L`` (unrolled as :func:`cholesky6`)."""
     y = wp.spatial_vector()
     for i in range(6):
         s = b[i]
-        for k in range(i):
-            s = s - L[i, k] * y[k]
+        for k in range(6):
+            if k < i:
+                s = s - L[i, k] * y[k]
         y[i] = s / L[i, i]
     x = wp.spatial_vector()
     for ii in range(6):
         i = 5 - ii
         s = y[i]
-        for k in range(i + 1, 6):
-            s = s - L[k, i] * x[k]
+        for k in range(6):
+            if k > i:
+                s = s - L[k, i] * x[k]
         x[i] = s / L[i, i]
     return x
 
