@@ -16,13 +16,12 @@ Gauss-Seidel one (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``).
 import warp as wp
 
 from .articulation import com_of, inv_inertia_world, store_projected_twist, turned
+from .block6 import cholesky6, lower_inverse6, matvec6, matvec6_t, mul6, mul6_nt
 from .joints import hinge_angle_of
 
-#: Row slots per hinge: 3 hinge-point rows, 2 axis rows, 1 angle row (a limit or a servo, or an identity row).
+#: Rows per hinge, one 6x6 block of the solve: 3 hinge-point rows, 2 axis rows, 1 angle row (a limit or a servo, or
+#: an identity row).
 ROWS_PER_HINGE = wp.constant(6)
-#: Vectors stored per row: its Jacobian on the parent (linear, angular) and child (linear, angular), then the same
-#: four multiplied by the bodies' inverse masses and inverse inertias (``W J^T``: the moves a unit multiplier makes).
-ROW_VECS = wp.constant(8)
 
 #: Angle-row kinds (``hinge_kind``): none; the lower or upper hard limit (compliance 0); the servo (compliance
 #: ``1 / (ke dt^2)``); a limit released this iteration (its multiplier summed over the step would pull: the row is
@@ -84,45 +83,27 @@ def normal_to(a: wp.vec3):
 
 
 @wp.func
-def row_active(r: int, hinge_kind: wp.array(dtype=wp.int32), hinge_order: wp.array(dtype=wp.int32), h0: int):
-    """Whether row ``r`` of a copy (of the hinge in block ``r / 6``, its row ``r % 6``) is in the system: rows 0-4
-    always, the angle row where its hinge has one."""
-    return r % ROWS_PER_HINGE < 5 or matrix_kind(hinge_kind[h0 + hinge_order[r // ROWS_PER_HINGE]]) != 0
+def masked_block(A: wp.spatial_matrix, row_on: bool, col_on: bool):
+    """``A`` with its angle row (row 5) zeroed unless ``row_on`` and its angle column unless ``col_on``: a hinge
+    whose angle row is out of the system couples through it with nothing."""
+    M = A
+    for i in range(6):
+        if not row_on:
+            M[5, i] = 0.0
+        if not col_on:
+            M[i, 5] = 0.0
+    return M
 
 
 @wp.func
-def row_first(r: int, active: bool, block_first: wp.array(dtype=wp.int32)):
-    """The first column of row ``r``'s envelope (itself for a row that is off: an identity row)."""
-    f = r
-    if active:
-        f = ROWS_PER_HINGE * block_first[r // ROWS_PER_HINGE]
-    return f
-
-
-@wp.func
-def coupling(
-    i: int,
-    j: int,
-    bpi: int,
-    bci: int,
-    bpj: int,
-    bcj: int,
-    row_vec: wp.array(dtype=wp.vec3),
-    v0: int,
-):
-    """``(J W J^T)_ij``: the dot products of row ``i``'s Jacobian with row ``j``'s ``W J^T`` on each shared body."""
-    a = float(0.0)
-    oi = (v0 + i) * ROW_VECS
-    oj = (v0 + j) * ROW_VECS
-    if bpi == bpj:
-        a = a + wp.dot(row_vec[oi + 0], row_vec[oj + 4]) + wp.dot(row_vec[oi + 1], row_vec[oj + 5])
-    if bpi == bcj:
-        a = a + wp.dot(row_vec[oi + 0], row_vec[oj + 6]) + wp.dot(row_vec[oi + 1], row_vec[oj + 7])
-    if bci == bpj:
-        a = a + wp.dot(row_vec[oi + 2], row_vec[oj + 4]) + wp.dot(row_vec[oi + 3], row_vec[oj + 5])
-    if bci == bcj:
-        a = a + wp.dot(row_vec[oi + 2], row_vec[oj + 6]) + wp.dot(row_vec[oi + 3], row_vec[oj + 7])
-    return a
+def spatial_inverse_mass(inv_inertia_w: wp.mat33, inv_mass_w: wp.mat33):
+    """The 6x6 inverse mass ``diag(inv_inertia_w, inv_mass_w)`` (rows and columns angular then linear)."""
+    W = wp.spatial_matrix()
+    for i in range(3):
+        for j in range(3):
+            W[i, j] = inv_inertia_w[i, j]
+            W[i + 3, j + 3] = inv_mass_w[i, j]
+    return W
 
 
 def _direct_solver(added_mass: bool, mass6: bool = False):
@@ -159,10 +140,13 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         hinge_limit_lambda: wp.array(dtype=float),
         hinge_kind: wp.array(dtype=wp.int32),
         hinge_factored: wp.array(dtype=wp.int32),
-        row_vec: wp.array(dtype=wp.vec3),
-        row_rhs: wp.array(dtype=float),
-        row_sol: wp.array(dtype=float),
-        chol: wp.array(dtype=float),
+        block_jac: wp.array(dtype=wp.spatial_matrix),
+        block_move: wp.array(dtype=wp.spatial_matrix),
+        block_matrix: wp.array(dtype=wp.spatial_matrix),
+        block_factor: wp.array(dtype=wp.spatial_matrix),
+        block_factor_inv: wp.array(dtype=wp.spatial_matrix),
+        block_rhs: wp.array(dtype=wp.spatial_vector),
+        block_sol: wp.array(dtype=wp.spatial_vector),
         body_dx: wp.array(dtype=wp.vec3),
         body_dphi: wp.array(dtype=wp.vec3),
         body_inv_inertia_w: wp.array(dtype=wp.mat33),
@@ -176,9 +160,8 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         nh = hinges_per_copy
         h0 = n * nh
         b0 = n * bodies_per_copy
-        nr = ROWS_PER_HINGE * nh
-        v0 = n * nr  # the copy's first row
-        m0 = n * nr * nr  # its scratch matrix, row-major
+        v0 = n * nh  # the copy's first block
+        m0 = n * nh * nh  # its block matrices, row-major
 
         for k in range(bodies_per_copy):
             b = b0 + k
@@ -190,7 +173,8 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             if wp.static(added_mass and not mass6):
                 body_inv_mass_w[b] = inv_inertia_world(q0, body_eff_inv_mass[b])
 
-        # the rows' Jacobians at the step's start
+        # each block's rows' Jacobians at the step's start, G (rows: 3 hinge points, 2 axes, the angle; columns:
+        # angular then linear), on the parent and the child, and the moves of unit multipliers, W G^T
         for h in range(nh):
             j = h0 + hinge_order[h]
             bp = hinge_parent[j]
@@ -205,58 +189,60 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             a0 = wp.quat_rotate(q0p * wp.transform_get_rotation(hinge_X_p[j]), hinge_axis[j])
             n1 = normal_to(a0)
             n2 = wp.cross(a0, n1)
-            Ip = wp.mat33(0.0)
-            Ic = wp.mat33(0.0)
+            Gp = wp.spatial_matrix()
+            Gc = wp.spatial_matrix()
+            for k in range(3):  # hinge points: C = P_c - P_p along world axis k; dP = dx + dphi x r
+                e = wp.vec3(0.0)
+                e[k] = 1.0
+                ap = -wp.cross(rp, e)
+                ac = wp.cross(rc, e)
+                for i in range(3):
+                    Gp[k, i] = ap[i]
+                    Gc[k, i] = ac[i]
+                Gp[k, 3 + k] = -1.0
+                Gc[k, 3 + k] = 1.0
+            for i in range(3):
+                Gp[3, i] = n1[i]  # axes: C = n . (a_c x a_p), n normal to the axis; dC = n . (dphi_p - dphi_c)
+                Gc[3, i] = -n1[i]
+                Gp[4, i] = n2[i]
+                Gc[4, i] = -n2[i]
+                Gp[5, i] = -a0[i]  # the angle: dtheta = a . (dphi_c - dphi_p)
+                Gc[5, i] = a0[i]
             Wp = wp.spatial_matrix()
             Wc = wp.spatial_matrix()
             if wp.static(mass6):
                 Wp = body_inv_mass6[bp]
                 Wc = body_inv_mass6[bc]
+            elif wp.static(added_mass):
+                Wp = spatial_inverse_mass(body_inv_inertia_w[bp], body_inv_mass_w[bp])
+                Wc = spatial_inverse_mass(body_inv_inertia_w[bc], body_inv_mass_w[bc])
             else:
-                Ip = body_inv_inertia_w[bp]
-                Ic = body_inv_inertia_w[bc]
-            for k in range(ROWS_PER_HINGE):
-                lp = wp.vec3(0.0)
-                ap = wp.vec3(0.0)
-                lc = wp.vec3(0.0)
-                ac = wp.vec3(0.0)
-                if k < 3:  # hinge points: C = P_c - P_p along world axis k; dP = dx + dphi x r
-                    e = wp.vec3(0.0)
-                    e[k] = 1.0
-                    lp = -e
-                    ap = -wp.cross(rp, e)
-                    lc = e
-                    ac = wp.cross(rc, e)
-                elif k < 5:  # axes: C = n . (a_c x a_p), n normal to the axis; dC = n . (dphi_p - dphi_c)
-                    nk = n1
-                    if k == 4:
-                        nk = n2
-                    ap = nk
-                    ac = -nk
-                else:  # the angle: dtheta = a . (dphi_c - dphi_p)
-                    ap = -a0
-                    ac = a0
-                o = (v0 + h * ROWS_PER_HINGE + k) * ROW_VECS
-                row_vec[o + 0] = lp
-                row_vec[o + 1] = ap
-                row_vec[o + 2] = lc
-                row_vec[o + 3] = ac
-                if wp.static(mass6):  # (angular, linear) moves of a unit multiplier: W (J_a, J_l)
-                    mp = Wp * wp.spatial_vector(ap, lp)
-                    mc = Wc * wp.spatial_vector(ac, lc)
-                    row_vec[o + 4] = wp.spatial_bottom(mp)
-                    row_vec[o + 5] = wp.spatial_top(mp)
-                    row_vec[o + 6] = wp.spatial_bottom(mc)
-                    row_vec[o + 7] = wp.spatial_top(mc)
-                else:
-                    if wp.static(added_mass):
-                        row_vec[o + 4] = body_inv_mass_w[bp] * lp
-                        row_vec[o + 6] = body_inv_mass_w[bc] * lc
-                    else:
-                        row_vec[o + 4] = body_inv_mass[bp] * lp
-                        row_vec[o + 6] = body_inv_mass[bc] * lc
-                    row_vec[o + 5] = Ip * ap
-                    row_vec[o + 7] = Ic * ac
+                Wp = spatial_inverse_mass(body_inv_inertia_w[bp], wp.diag(wp.vec3(body_inv_mass[bp])))
+                Wc = spatial_inverse_mass(body_inv_inertia_w[bc], wp.diag(wp.vec3(body_inv_mass[bc])))
+            o = 2 * (v0 + h)
+            block_jac[o] = Gp
+            block_jac[o + 1] = Gc
+            block_move[o] = mul6_nt(Wp, Gp)
+            block_move[o + 1] = mul6_nt(Wc, Gc)
+        # J W J^T by blocks within the envelope (every angle row in; the factorization masks the ones out)
+        for h in range(nh):
+            jh = h0 + hinge_order[h]
+            oh = 2 * (v0 + h)
+            for g in range(block_first[h], h + 1):
+                jg = h0 + hinge_order[g]
+                og = 2 * (v0 + g)
+                A = wp.spatial_matrix()
+                for sh in range(2):
+                    bh = hinge_parent[jh]
+                    if sh == 1:
+                        bh = hinge_child[jh]
+                    for sg in range(2):
+                        bg = hinge_parent[jg]
+                        if sg == 1:
+                            bg = hinge_child[jg]
+                        if bh == bg:
+                            A = A + mul6(block_jac[oh + sh], block_move[og + sg])
+                block_matrix[m0 + h * nh + g] = A
 
         for it in range(newton_iterations + 1):
             # the residuals at the current iterate (the start turned and moved by the corrections so far); the
@@ -279,16 +265,13 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 Pp = xp + wp.quat_rotate(qp, wp.transform_get_translation(hinge_X_p[j]) - cp)
                 Pc = xc + wp.quat_rotate(qc, wp.transform_get_translation(hinge_X_c[j]) - cc)
                 d = Pc - Pp
-                r = v0 + h * ROWS_PER_HINGE
-                row_rhs[r + 0] = -d[0]
-                row_rhs[r + 1] = -d[1]
-                row_rhs[r + 2] = -d[2]
                 fp = wp.transform_get_rotation(hinge_X_p[j])
                 fc = wp.transform_get_rotation(hinge_X_c[j])
                 axis = hinge_axis[j]
                 cr = wp.cross(wp.quat_rotate(qc * fc, axis), wp.quat_rotate(qp * fp, axis))
-                row_rhs[r + 3] = -wp.dot(row_vec[(r + 3) * ROW_VECS + 1], cr)
-                row_rhs[r + 4] = -wp.dot(row_vec[(r + 4) * ROW_VECS + 1], cr)
+                Gp = block_jac[2 * (v0 + h)]
+                r3 = -(Gp[3, 0] * cr[0] + Gp[3, 1] * cr[1] + Gp[3, 2] * cr[2])
+                r4 = -(Gp[4, 0] * cr[0] + Gp[4, 1] * cr[1] + Gp[4, 2] * cr[2])
                 theta = hinge_angle_of(qp, qc, fp, fc, axis)
                 hard = hinge_limit_ke[j] == 0.0
                 kind = ANGLE_NONE
@@ -308,12 +291,12 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                     alpha = 1.0 / (hinge_servo_ke[j] * dt * dt)
                     rhs = target - theta - alpha * hinge_lambda[j]
                 hinge_kind[j] = kind
-                row_rhs[r + 5] = rhs
+                block_rhs[v0 + h] = wp.spatial_vector(-d[0], -d[1], -d[2], r3, r4, rhs)
                 scale = 1.0 + wp.max(wp.abs(Pp[0]), wp.max(wp.abs(Pp[1]), wp.abs(Pp[2])))
                 worst = wp.max(worst, wp.length(d) / scale)
                 # the angle row's relative to 1 + |theta| (its rounding: 1.2e-7 rad at a 90-degree limit)
                 worst = wp.max(worst, wp.abs(rhs) / (1.0 + wp.abs(theta)))
-                worst = wp.max(worst, wp.max(wp.abs(row_rhs[r + 3]), wp.abs(row_rhs[r + 4])))
+                worst = wp.max(worst, wp.max(wp.abs(r3), wp.abs(r4)))
             if worst <= newton_tolerance or it == newton_iterations:
                 break
 
@@ -327,104 +310,99 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                     if matrix_kind(hinge_kind[j]) != hinge_factored[j]:
                         first_changed = h
                 if first_changed < nh:
-                    # up-looking Cholesky, assembled row by row within the envelope; a row depends only on the rows
-                    # above it, so the rows above the first hinge whose angle row changed are kept
-                    for i in range(first_changed * ROWS_PER_HINGE, nr):
-                        ji = h0 + hinge_order[i // ROWS_PER_HINGE]
-                        act_i = row_active(i, hinge_kind, hinge_order, h0)
-                        fi = row_first(i, act_i, block_first)
-                        bpi = hinge_parent[ji]
-                        bci = hinge_child[ji]
-                        for jc in range(fi, i + 1):
-                            jj = h0 + hinge_order[jc // ROWS_PER_HINGE]
-                            act_j = row_active(jc, hinge_kind, hinge_order, h0)
-                            fj = row_first(jc, act_j, block_first)
-                            s = float(0.0)
-                            if act_i and act_j:
-                                s = coupling(i, jc, bpi, bci, hinge_parent[jj], hinge_child[jj], row_vec, v0)
-                                if i == jc and i % ROWS_PER_HINGE == 5 and matrix_kind(hinge_kind[ji]) == 2:
-                                    s = s + 1.0 / (hinge_servo_ke[ji] * dt * dt)
-                            elif i == jc:
-                                s = 1.0
-                            for k in range(wp.max(fi, fj), jc):
-                                s = s - chol[m0 + i * nr + k] * chol[m0 + jc * nr + k]
-                            if i == jc:
-                                chol[m0 + i * nr + i] = wp.sqrt(wp.max(s, 1.0e-30))
+                    # block Cholesky within the envelope, block row by block row; a block row depends only on the
+                    # ones above it, so those above the first hinge whose angle row changed are kept
+                    for h in range(first_changed, nh):
+                        jh = h0 + hinge_order[h]
+                        mh = matrix_kind(hinge_kind[jh])
+                        fh = block_first[h]
+                        for g in range(fh, h + 1):
+                            mg = matrix_kind(hinge_kind[h0 + hinge_order[g]])
+                            S = masked_block(block_matrix[m0 + h * nh + g], mh != 0, mg != 0)
+                            if g == h:
+                                if mh == 0:  # an identity row
+                                    S[5, 5] = 1.0
+                                elif mh == 2:  # the servo's compliance
+                                    S[5, 5] = S[5, 5] + 1.0 / (hinge_servo_ke[jh] * dt * dt)
+                            for k in range(wp.max(fh, block_first[g]), g):
+                                S = S - mul6_nt(block_factor[m0 + h * nh + k], block_factor[m0 + g * nh + k])
+                            if g < h:
+                                block_factor[m0 + h * nh + g] = mul6_nt(S, block_factor_inv[v0 + g])
                             else:
-                                chol[m0 + i * nr + jc] = s / chol[m0 + jc * nr + jc]
+                                L = cholesky6(S)
+                                block_factor[m0 + h * nh + h] = L
+                                block_factor_inv[v0 + h] = lower_inverse6(L)
                     for h in range(nh):
                         hinge_factored[h0 + h] = matrix_kind(hinge_kind[h0 + h])
-                # L y = rhs, then L^T x = y (in place, column by column); an identity row's rhs is its move (0, or
-                # a released limit's summed multiplier taken back)
-                for i in range(nr):
-                    act_i = row_active(i, hinge_kind, hinge_order, h0)
-                    fi = row_first(i, act_i, block_first)
-                    s = row_rhs[v0 + i]
-                    for k in range(fi, i):
-                        s = s - chol[m0 + i * nr + k] * row_sol[v0 + k]
-                    row_sol[v0 + i] = s / chol[m0 + i * nr + i]
-                for ii in range(nr):
-                    i = nr - 1 - ii
-                    act_i = row_active(i, hinge_kind, hinge_order, h0)
-                    fi = row_first(i, act_i, block_first)
-                    x = row_sol[v0 + i] / chol[m0 + i * nr + i]
-                    row_sol[v0 + i] = x
-                    for k in range(fi, i):
-                        row_sol[v0 + k] = row_sol[v0 + k] - chol[m0 + i * nr + k] * x
+                # L y = rhs, then L^T x = y (in place, block column by block column); an identity row's rhs is
+                # its move (0, or a released limit's summed multiplier taken back)
+                for h in range(nh):
+                    y = block_rhs[v0 + h]
+                    for g in range(block_first[h], h):
+                        y = y - matvec6(block_factor[m0 + h * nh + g], block_sol[v0 + g])
+                    block_sol[v0 + h] = matvec6(block_factor_inv[v0 + h], y)
+                for hh in range(nh):
+                    h = nh - 1 - hh
+                    x = matvec6_t(block_factor_inv[v0 + h], block_sol[v0 + h])
+                    block_sol[v0 + h] = x
+                    for g in range(block_first[h], h):
+                        block_sol[v0 + g] = block_sol[v0 + g] - matvec6_t(block_factor[m0 + h * nh + g], x)
                 dropped = int(0)
                 for h in range(nh):
                     j = h0 + hinge_order[h]
-                    r = h * ROWS_PER_HINGE + 5
                     kind = hinge_kind[j]
-                    total = hinge_limit_lambda[j] + row_sol[v0 + r]
+                    total = hinge_limit_lambda[j] + block_sol[v0 + h][5]
                     if (kind == ANGLE_LOWER and total < 0.0) or (kind == ANGLE_UPPER and total > 0.0):
                         dropped = 1
                         lam_limit = hinge_limit_lambda[j]
+                        own = block_rhs[v0 + h]
                         if lam_limit == 0.0:
                             hinge_kind[j] = ANGLE_NONE
-                            row_rhs[v0 + r] = 0.0
+                            own[5] = 0.0
+                            block_rhs[v0 + h] = own
                         else:  # the others solved for the move of taking the sum back: rhs_o -= A_or (-lam)
                             hinge_kind[j] = ANGLE_RELEASE
-                            row_rhs[v0 + r] = -lam_limit
-                            bpr = hinge_parent[j]
-                            bcr = hinge_child[j]
-                            for o in range(nr):
-                                if o != r and row_active(o, hinge_kind, hinge_order, h0):
-                                    ho = h0 + hinge_order[o // ROWS_PER_HINGE]
-                                    a_or = coupling(o, r, hinge_parent[ho], hinge_child[ho], bpr, bcr, row_vec, v0)
-                                    row_rhs[v0 + o] = row_rhs[v0 + o] + a_or * lam_limit
+                            own[5] = -lam_limit
+                            block_rhs[v0 + h] = own
+                            for g in range(nh):
+                                lo = wp.min(g, h)
+                                hi = wp.max(g, h)
+                                if lo >= block_first[hi]:  # within the envelope (zero there where nothing shared)
+                                    A = block_matrix[m0 + hi * nh + lo]
+                                    on = matrix_kind(hinge_kind[h0 + hinge_order[g]]) != 0
+                                    rg = block_rhs[v0 + g]
+                                    for k in range(6):
+                                        if k < 5 or on:
+                                            a_or = A[k, 5]
+                                            if g < h:
+                                                a_or = A[5, k]
+                                            rg[k] = rg[k] + a_or * lam_limit
+                                    block_rhs[v0 + g] = rg
                 if dropped == 0:
                     break
 
-            # the corrections: W J^T dlambda on both bodies of each row
+            # the corrections: W J^T dlambda on both bodies of each hinge
             for h in range(nh):
                 j = h0 + hinge_order[h]
                 bp = hinge_parent[j]
                 bc = hinge_child[j]
-                dxp = wp.vec3(0.0)
-                dpp = wp.vec3(0.0)
-                dxc = wp.vec3(0.0)
-                dpc = wp.vec3(0.0)
-                for k in range(ROWS_PER_HINGE):
-                    r = v0 + h * ROWS_PER_HINGE + k
-                    if k < 5 or hinge_kind[j] != ANGLE_NONE:
-                        lam = row_sol[r]
-                        o = r * ROW_VECS
-                        dxp = dxp + lam * row_vec[o + 4]
-                        dpp = dpp + lam * row_vec[o + 5]
-                        dxc = dxc + lam * row_vec[o + 6]
-                        dpc = dpc + lam * row_vec[o + 7]
+                lam = block_sol[v0 + h]
                 kind = hinge_kind[j]
+                if kind == ANGLE_NONE:
+                    lam[5] = 0.0
+                o = 2 * (v0 + h)
+                mp = matvec6(block_move[o], lam)
+                mc = matvec6(block_move[o + 1], lam)
                 if kind == ANGLE_SERVO:
-                    hinge_lambda[j] = hinge_lambda[j] + row_sol[v0 + h * ROWS_PER_HINGE + 5]
+                    hinge_lambda[j] = hinge_lambda[j] + lam[5]
                 elif kind == ANGLE_LOWER or kind == ANGLE_UPPER:
-                    hinge_limit_lambda[j] = hinge_limit_lambda[j] + row_sol[v0 + h * ROWS_PER_HINGE + 5]
+                    hinge_limit_lambda[j] = hinge_limit_lambda[j] + lam[5]
                 elif kind == ANGLE_RELEASE:
                     hinge_limit_lambda[j] = 0.0
-                body_dx[bp] = body_dx[bp] + dxp
-                body_dphi[bp] = body_dphi[bp] + dpp
-                body_dx[bc] = body_dx[bc] + dxc
-                body_dphi[bc] = body_dphi[bc] + dpc
+                body_dx[bp] = body_dx[bp] + wp.spatial_bottom(mp)
+                body_dphi[bp] = body_dphi[bp] + wp.spatial_top(mp)
+                body_dx[bc] = body_dx[bc] + wp.spatial_bottom(mc)
+                body_dphi[bc] = body_dphi[bc] + wp.spatial_top(mc)
 
         # the poses and the XPBD velocity update, as the Gauss-Seidel projection's
         for k in range(bodies_per_copy):

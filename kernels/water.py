@@ -234,12 +234,14 @@ def wet_piece_moments(
     p0: wp.vec3, p1: wp.vec3, p2: wp.vec3, area: float, vel: wp.vec3, omega: wp.vec3, normal: wp.vec3,
     k_quad: float, c_lin: float,
 ):
-    """``water_implicit.leading_moments`` of one wholly wet triangle (the Jacobian of ``wet_piece_drag``'s pressure
-    drag; skin friction stays explicit)."""
+    """``water_implicit.leading_moments`` of one wholly wet triangle over its corners crossed with the normal
+    (``n x p_i``, as ``water_implicit.face_blocks`` reads them): the Jacobian of ``wet_piece_drag``'s pressure drag
+    (skin friction stays explicit)."""
     u_lin = wp.dot(normal, vel)
     g = wp.cross(normal, omega)
     return leading_moments(
-        p0, p1, p2, u_lin + wp.dot(g, p0), u_lin + wp.dot(g, p1), u_lin + wp.dot(g, p2), area, k_quad, c_lin
+        wp.cross(normal, p0), wp.cross(normal, p1), wp.cross(normal, p2),
+        u_lin + wp.dot(g, p0), u_lin + wp.dot(g, p1), u_lin + wp.dot(g, p2), area, k_quad, c_lin,
     )
 
 
@@ -274,7 +276,7 @@ def drag_moments_centroid(
     omega: wp.vec3, up_b: wp.vec3, depth: wp.vec2, k_quad: float, c_lin: float, has_surface: int,
 ):
     """The same for ``triangle_wrench_centroid``: its one sample, weight ``(2 k u + c) s`` at the centroid where it
-    leads (``s``: the wet area)."""
+    leads (``s``: the wet area), the centroid crossed with the normal as ``wet_piece_moments``."""
     wet = float(1.0)
     if has_surface != 0 and depth[1] > 0.0:
         e0, e1, e2 = corner_depths(depth[0], up_b, v0, v1, v2)
@@ -283,7 +285,8 @@ def drag_moments_centroid(
     a0 = float(0.0)
     if u > 0.0 and wet > 0.0:
         a0 = (2.0 * k_quad * u + c_lin) * area * wet
-    return a0, a0 * centroid, a0 * wp.outer(centroid, centroid)
+    nc = wp.cross(normal, centroid)
+    return a0, a0 * nc, a0 * wp.outer(nc, nc)
 
 
 @wp.func

@@ -3,33 +3,40 @@ linearly implicit midpoint velocity step that uses it.
 
 The pressure drag ``-(k u^2 + c u) n`` on a flat face's leading part (``u > 0``) has, per unit area, the Jacobian
 ``-(2 k u + c) h h^T`` with respect to the body twist ``(omega, v)``, ``h = (r x n, n)``; over a triangle on which
-``u`` is linear the weight ``w = 2 k u + c`` is linear too, so ``int w``, ``int w r`` and ``int w r r^T`` over the
-leading part are closed forms (:func:`piece_moments`), exact as the drag itself is. With the drag evaluated at the
-step's start twist ``xi`` (the mean velocity of the last step, half a step behind the positions),
-:func:`eval_implicit_drag` replaces each body's wrench by the one with which the explicit unconstrained step
-(warp.sim's, or the added-mass one) makes the velocity change ``dxi = (M - dt J / 2)^-1 dt F``: the drag at
-``xi + dxi / 2``, the velocity at the positions' time, linearized. Second order, A-stable (``J`` is symmetric
-negative semidefinite), exact for a plate's quadratic decay ``v / (1 + k v dt / m)``. Skin friction stays explicit.
-Rationale and measurements: ``docs/design/water.md``, "Implicit drag".
+``u`` is linear the weight ``w = 2 k u + c`` is linear too, so ``int w``, ``int w (n x r)`` and
+``int w (n x r)(n x r)^T`` over the leading part are closed forms (:func:`piece_moments`), exact as the drag is.
+With the drag evaluated at the step's start twist ``xi`` (the mean velocity of the last step, half a step behind
+the positions), :func:`eval_implicit_drag` replaces each body's wrench by the one with which the explicit
+unconstrained step (warp.sim's, or the added-mass one) makes the velocity change ``dxi = (M - dt J / 2)^-1 dt F``:
+the drag at ``xi + dxi / 2``, the velocity at the positions' time, linearized. Second order, A-stable (``J`` is
+symmetric negative semidefinite), exact for a plate's quadratic decay ``v / (1 + k v dt / m)``. Skin friction stays
+explicit. Rationale and measurements: ``docs/design/water.md``, "Implicit drag".
 """
 
 import warp as wp
 
+from .block6 import cho_solve6, cholesky6
 from .buoyancy import odd_sign_first
 
 
 @wp.func
 def piece_moments(p0: wp.vec3, p1: wp.vec3, p2: wp.vec3, w0: float, w1: float, w2: float, area: float):
     """``int w dA``, ``int w r dA`` and ``int w r r^T dA`` over a triangle on which ``w`` is linear (corner values
-    ``w_i``): from ``int l_i l_j l_k dA = area (1 + d_ij + d_jk + d_ik + 2 d_ijk) / 60`` (barycentric ``l``)."""
+    ``w_i``, corners ``p_i``): from ``int l_i l_j l_k dA = area (1 + d_ij + d_jk + d_ik + 2 d_ijk) / 60``
+    (barycentric ``l``), ``60 / area int w r r^T = sum_i (S + 2 w_i) p_i p_i^T + S P P^T + Q P^T + P Q^T`` with
+    ``S = sum w_i``, ``P = sum p_i``, ``Q = sum w_i p_i`` (every term symmetric as rounded)."""
     s = w0 + w1 + w2
     psum = p0 + p1 + p2
     q = w0 * p0 + w1 * p1 + w2 * p2
-    r2 = wp.outer(p0, p0) + wp.outer(p1, p1) + wp.outer(p2, p2)
-    wr2 = w0 * wp.outer(p0, p0) + w1 * wp.outer(p1, p1) + w2 * wp.outer(p2, p2)
     a0 = area * s / 3.0
     a1 = (area / 12.0) * (s * psum + q)
-    a2 = (area / 60.0) * (s * (wp.outer(psum, psum) + r2) + wp.outer(q, psum) + wp.outer(psum, q) + 2.0 * wr2)
+    a2 = (area / 60.0) * (
+        (s + 2.0 * w0) * wp.outer(p0, p0)
+        + (s + 2.0 * w1) * wp.outer(p1, p1)
+        + (s + 2.0 * w2) * wp.outer(p2, p2)
+        + s * wp.outer(psum, psum)
+        + (wp.outer(q, psum) + wp.outer(psum, q))
+    )
     return a0, a1, a2
 
 
@@ -83,10 +90,11 @@ def leading_moments(
 
 @wp.func
 def face_blocks(a0: float, a1: wp.vec3, a2: wp.mat33, normal: wp.vec3):
-    """The blocks of ``int w h h^T dA`` of a flat face, ``h = (r x n, n) = (-[n]x r, n)``: angular-angular
-    ``[n]x A2 [n]x^T``, angular-linear ``-[n]x A1 n^T`` and linear-linear ``A0 n n^T``."""
-    nx = wp.skew(normal)
-    return nx * a2 * wp.transpose(nx), -wp.outer(nx * a1, normal), a0 * wp.outer(normal, normal)
+    """The blocks of ``int w h h^T dA`` of a flat face, ``h = (r x n, n) = (-(n x r), n)``, from the moments of
+    ``w`` over the face's points crossed with its normal, ``a1 = int w (n x r)`` and ``a2 = int w (n x r)(n x r)^T``
+    (:func:`leading_moments` given the corners ``n x p_i``: its cuts are linear in the corners): angular-angular
+    ``a2``, angular-linear ``-a1 n^T`` and linear-linear ``a0 n n^T``."""
+    return a2, -wp.outer(a1, normal), a0 * wp.outer(normal, normal)
 
 
 @wp.func
@@ -100,47 +108,6 @@ def assemble_jacobian(aa: wp.mat33, al: wp.mat33, ll: wp.mat33):
             J[j + 3, i] = -al[i, j]
             J[i + 3, j + 3] = -ll[i, j]
     return J
-
-
-@wp.func
-def cholesky6(K: wp.spatial_matrix):
-    """The lower Cholesky factor of a symmetric positive definite 6x6 ``K`` (in registers). Every loop has constant
-    bounds, so Warp unrolls it and the compiler drops the branches on the indices (half the time of loops bounded by
-    an index; the same operations in the same order)."""
-    L = wp.spatial_matrix()
-    for i in range(6):
-        for j in range(6):
-            if j <= i:
-                s = K[i, j]
-                for k in range(6):
-                    if k < j:
-                        s = s - L[i, k] * L[j, k]
-                if i == j:
-                    L[i, i] = wp.sqrt(wp.max(s, 1.0e-30))
-                else:
-                    L[i, j] = s / L[j, j]
-    return L
-
-
-@wp.func
-def cho_solve6(L: wp.spatial_matrix, b: wp.spatial_vector):
-    """``K^-1 b`` from ``K``'s Cholesky factor ``L`` (unrolled as :func:`cholesky6`)."""
-    y = wp.spatial_vector()
-    for i in range(6):
-        s = b[i]
-        for k in range(6):
-            if k < i:
-                s = s - L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    x = wp.spatial_vector()
-    for ii in range(6):
-        i = 5 - ii
-        s = y[i]
-        for k in range(6):
-            if k > i:
-                s = s - L[k, i] * x[k]
-        x[i] = s / L[i, i]
-    return x
 
 
 @wp.kernel

@@ -88,7 +88,6 @@ class Solver:
         self._no_mass6 = wp.zeros(1, dtype=wp.spatial_matrix, device=d)
         if self.config.solver == "direct":  # the direct solve's per-copy scratch (rows, their Jacobians, a matrix)
             nh = max(model.hinge_count, 1)
-            rows = direct_kernels.ROWS_PER_HINGE * max(model.hinges_per_copy, 1)
             self._limit_lambda = wp.zeros(nh, dtype=float, device=d)
             nhc = model.hinges_per_copy
             parent, child = model.hinge_parent.numpy()[:nhc].tolist(), model.hinge_child.numpy()[:nhc].tolist()
@@ -99,10 +98,14 @@ class Solver:
             self._block_first = wp.array(first, dtype=wp.int32, device=d)
             self._hinge_kind = wp.zeros(nh, dtype=wp.int32, device=d)
             self._hinge_factored = wp.zeros(nh, dtype=wp.int32, device=d)
-            self._row_vec = wp.zeros(model.copies * rows * direct_kernels.ROW_VECS, dtype=wp.vec3, device=d)
-            self._row_rhs = wp.zeros(model.copies * rows, dtype=float, device=d)
-            self._row_sol = wp.zeros(model.copies * rows, dtype=float, device=d)
-            self._chol = wp.zeros(model.copies * rows * rows, dtype=float, device=d)
+            blocks = model.copies * max(nhc, 1)
+            self._block_jac = wp.zeros(2 * blocks, dtype=wp.spatial_matrix, device=d)
+            self._block_move = wp.zeros(2 * blocks, dtype=wp.spatial_matrix, device=d)
+            self._block_matrix = wp.zeros(blocks * max(nhc, 1), dtype=wp.spatial_matrix, device=d)
+            self._block_factor = wp.zeros(blocks * max(nhc, 1), dtype=wp.spatial_matrix, device=d)
+            self._block_factor_inv = wp.zeros(blocks, dtype=wp.spatial_matrix, device=d)
+            self._block_rhs = wp.zeros(blocks, dtype=wp.spatial_vector, device=d)
+            self._block_sol = wp.zeros(blocks, dtype=wp.spatial_vector, device=d)
 
     def step(self, state_in: State, state_out: State, control: Control, dt: float) -> None:
         """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the wrenches in ``state_in.body_f``."""
@@ -175,7 +178,8 @@ class Solver:
             inputs.insert(6, mass6)
             c = self.config
             inputs += [self._hinge_order, self._block_first, *sizes, c.newton_iterations, float(c.newton_tolerance)]
-            scratch = [self._hinge_kind, self._hinge_factored, self._row_vec, self._row_rhs, self._row_sol, self._chol]
+            scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_move, self._block_matrix,
+                       self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
             outputs = [self._lambda, self._limit_lambda, *scratch, *outputs]
         else:
             kernel = articulation_kernels.solve_hinges_added_mass if added else articulation_kernels.solve_hinges

@@ -1,0 +1,115 @@
+"""Dense 6x6 linear algebra in registers (``wp.spatial_matrix``, ``wp.spatial_vector``) for the water's implicit
+drag and the direct hinge solve.
+
+Every loop has constant bounds, so Warp unrolls it and the compiler drops the branches on the indices: a Cholesky
+factor in half the time of loops bounded by an index, a product in a fifth of the built-in 6x6 product's (measured
+on the CPU, docs/design/throughput.md). Each function fixes its operations' order, so results are reproducible.
+"""
+
+import warp as wp
+
+
+@wp.func
+def cholesky6(K: wp.spatial_matrix):
+    """The lower Cholesky factor of a symmetric positive definite 6x6 ``K`` (its lower triangle read; a pivot
+    clamped at 1e-30)."""
+    L = wp.spatial_matrix()
+    for i in range(6):
+        for j in range(6):
+            if j <= i:
+                s = K[i, j]
+                for k in range(6):
+                    if k < j:
+                        s = s - L[i, k] * L[j, k]
+                if i == j:
+                    L[i, i] = wp.sqrt(wp.max(s, 1.0e-30))
+                else:
+                    L[i, j] = s / L[j, j]
+    return L
+
+
+@wp.func
+def cho_solve6(L: wp.spatial_matrix, b: wp.spatial_vector):
+    """``K^-1 b`` from ``K``'s Cholesky factor ``L``."""
+    y = wp.spatial_vector()
+    for i in range(6):
+        s = b[i]
+        for k in range(6):
+            if k < i:
+                s = s - L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    x = wp.spatial_vector()
+    for ii in range(6):
+        i = 5 - ii
+        s = y[i]
+        for k in range(6):
+            if k > i:
+                s = s - L[k, i] * x[k]
+        x[i] = s / L[i, i]
+    return x
+
+
+@wp.func
+def lower_inverse6(L: wp.spatial_matrix):
+    """The inverse of a lower triangular 6x6 ``L`` with a nonzero diagonal (lower triangular too)."""
+    X = wp.spatial_matrix()
+    for j in range(6):
+        X[j, j] = 1.0 / L[j, j]
+        for i in range(6):
+            if i > j:
+                s = float(0.0)
+                for k in range(6):
+                    if k >= j and k < i:
+                        s = s + L[i, k] * X[k, j]
+                X[i, j] = -s / L[i, i]
+    return X
+
+
+@wp.func
+def mul6(A: wp.spatial_matrix, B: wp.spatial_matrix):
+    """``A B``."""
+    C = wp.spatial_matrix()
+    for i in range(6):
+        for j in range(6):
+            s = float(0.0)
+            for k in range(6):
+                s = s + A[i, k] * B[k, j]
+            C[i, j] = s
+    return C
+
+
+@wp.func
+def mul6_nt(A: wp.spatial_matrix, B: wp.spatial_matrix):
+    """``A B^T``."""
+    C = wp.spatial_matrix()
+    for i in range(6):
+        for j in range(6):
+            s = float(0.0)
+            for k in range(6):
+                s = s + A[i, k] * B[j, k]
+            C[i, j] = s
+    return C
+
+
+@wp.func
+def matvec6(A: wp.spatial_matrix, x: wp.spatial_vector):
+    """``A x``."""
+    y = wp.spatial_vector()
+    for i in range(6):
+        s = float(0.0)
+        for k in range(6):
+            s = s + A[i, k] * x[k]
+        y[i] = s
+    return y
+
+
+@wp.func
+def matvec6_t(A: wp.spatial_matrix, x: wp.spatial_vector):
+    """``A^T x``."""
+    y = wp.spatial_vector()
+    for i in range(6):
+        s = float(0.0)
+        for k in range(6):
+            s = s + A[k, i] * x[k]
+        y[i] = s
+    return y
