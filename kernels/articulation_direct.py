@@ -16,7 +16,7 @@ Gauss-Seidel one (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``).
 import warp as wp
 
 from .articulation import com_of, inv_inertia_world, store_projected_twist, turned
-from .block6 import cholesky6, lower_inverse6, matvec6, matvec6_t, mul6, mul6_nt
+from .block6 import blocks6, cholesky6, from_blocks6, lower_inverse6, matvec6, matvec6_t, mul6_nt
 from .joints import hinge_angle_of
 
 #: Rows per hinge, one 6x6 block of the solve: 3 hinge-point rows, 2 axis rows, 1 angle row (a limit or a servo, or
@@ -106,6 +106,23 @@ def spatial_inverse_mass(inv_inertia_w: wp.mat33, inv_mass_w: wp.mat33):
     return W
 
 
+@wp.func
+def unit_moves(W: wp.spatial_matrix, X: wp.mat33, s: float, N: wp.mat33):
+    """``W G^T`` for ``G = [[X, s 1], [N, 0]]`` (one body's rows of a hinge), by 3x3 blocks: the body's (angular,
+    linear) moves of a unit multiplier on each row."""
+    Waa, Wal, Wla, Wll = blocks6(W)
+    Xt = wp.transpose(X)
+    Nt = wp.transpose(N)
+    return from_blocks6(Waa * Xt + s * Wal, Waa * Nt, Wla * Xt + s * Wll, Wla * Nt)
+
+
+@wp.func
+def jac_times_moves(X: wp.mat33, s: float, N: wp.mat33, K: wp.spatial_matrix):
+    """``G K`` for ``G = [[X, s 1], [N, 0]]``, by 3x3 blocks: one shared body's part of a block of ``J W J^T``."""
+    K11, K12, K21, K22 = blocks6(K)
+    return from_blocks6(X * K11 + s * K21, X * K12 + s * K22, N * K11, N * K12)
+
+
 def _direct_solver(added_mass: bool, mass6: bool = False):
     """``solve_hinges_direct`` (scalar inverse masses), with ``added_mass`` ``solve_hinges_direct_added_mass``, with
     ``mass6`` ``solve_hinges_direct_mass6`` (each body's world-frame 6x6 inverse mass ``body_inv_mass6``)."""
@@ -189,25 +206,16 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             a0 = wp.quat_rotate(q0p * wp.transform_get_rotation(hinge_X_p[j]), hinge_axis[j])
             n1 = normal_to(a0)
             n2 = wp.cross(a0, n1)
-            Gp = wp.spatial_matrix()
-            Gc = wp.spatial_matrix()
-            for k in range(3):  # hinge points: C = P_c - P_p along world axis k; dP = dx + dphi x r
-                e = wp.vec3(0.0)
-                e[k] = 1.0
-                ap = -wp.cross(rp, e)
-                ac = wp.cross(rc, e)
-                for i in range(3):
-                    Gp[k, i] = ap[i]
-                    Gc[k, i] = ac[i]
-                Gp[k, 3 + k] = -1.0
-                Gc[k, 3 + k] = 1.0
-            for i in range(3):
-                Gp[3, i] = n1[i]  # axes: C = n . (a_c x a_p), n normal to the axis; dC = n . (dphi_p - dphi_c)
-                Gc[3, i] = -n1[i]
-                Gp[4, i] = n2[i]
-                Gc[4, i] = -n2[i]
-                Gp[5, i] = -a0[i]  # the angle: dtheta = a . (dphi_c - dphi_p)
-                Gc[5, i] = a0[i]
+            # G = [[X, s 1], [N, 0]]: hinge points (C = P_c - P_p; dP = dx + dphi x r: X = s [r]x, s = -1 on the
+            # parent, +1 on the child); axes (C = n . (a_c x a_p), n normal to the axis; dC = n . (dphi_p - dphi_c))
+            # and the angle (dtheta = a . (dphi_c - dphi_p)): N's rows n1, n2, -a on the parent, their negatives on
+            # the child
+            Xp = wp.skew(rp)
+            Xc = -wp.skew(rc)
+            Np = wp.mat33(n1[0], n1[1], n1[2], n2[0], n2[1], n2[2], -a0[0], -a0[1], -a0[2])
+            Nc = -Np
+            eye = wp.identity(n=3, dtype=float)
+            zero = wp.mat33(0.0)
             Wp = wp.spatial_matrix()
             Wc = wp.spatial_matrix()
             if wp.static(mass6):
@@ -220,10 +228,10 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 Wp = spatial_inverse_mass(body_inv_inertia_w[bp], wp.diag(wp.vec3(body_inv_mass[bp])))
                 Wc = spatial_inverse_mass(body_inv_inertia_w[bc], wp.diag(wp.vec3(body_inv_mass[bc])))
             o = 2 * (v0 + h)
-            block_jac[o] = Gp
-            block_jac[o + 1] = Gc
-            block_move[o] = mul6_nt(Wp, Gp)
-            block_move[o + 1] = mul6_nt(Wc, Gc)
+            block_jac[o] = from_blocks6(Xp, -eye, Np, zero)
+            block_jac[o + 1] = from_blocks6(Xc, eye, Nc, zero)
+            block_move[o] = unit_moves(Wp, Xp, -1.0, Np)
+            block_move[o + 1] = unit_moves(Wc, Xc, 1.0, Nc)
         # J W J^T by blocks within the envelope (every angle row in; the factorization masks the ones out)
         for h in range(nh):
             jh = h0 + hinge_order[h]
@@ -234,14 +242,17 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 A = wp.spatial_matrix()
                 for sh in range(2):
                     bh = hinge_parent[jh]
+                    sign = -1.0
                     if sh == 1:
                         bh = hinge_child[jh]
+                        sign = 1.0
                     for sg in range(2):
                         bg = hinge_parent[jg]
                         if sg == 1:
                             bg = hinge_child[jg]
                         if bh == bg:
-                            A = A + mul6(block_jac[oh + sh], block_move[og + sg])
+                            X, _s, N, _z = blocks6(block_jac[oh + sh])
+                            A = A + jac_times_moves(X, sign, N, block_move[og + sg])
                 block_matrix[m0 + h * nh + g] = A
 
         for it in range(newton_iterations + 1):

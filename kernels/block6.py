@@ -113,3 +113,32 @@ def matvec6_t(A: wp.spatial_matrix, x: wp.spatial_vector):
             s = s + A[k, i] * x[k]
         y[i] = s
     return y
+
+
+@wp.func
+def blocks6(A: wp.spatial_matrix):
+    """The 3x3 blocks of ``A = [[A11, A12], [A21, A22]]``."""
+    A11 = wp.mat33()
+    A12 = wp.mat33()
+    A21 = wp.mat33()
+    A22 = wp.mat33()
+    for i in range(3):
+        for j in range(3):
+            A11[i, j] = A[i, j]
+            A12[i, j] = A[i, j + 3]
+            A21[i, j] = A[i + 3, j]
+            A22[i, j] = A[i + 3, j + 3]
+    return A11, A12, A21, A22
+
+
+@wp.func
+def from_blocks6(A11: wp.mat33, A12: wp.mat33, A21: wp.mat33, A22: wp.mat33):
+    """The 6x6 ``[[A11, A12], [A21, A22]]``."""
+    A = wp.spatial_matrix()
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = A11[i, j]
+            A[i, j + 3] = A12[i, j]
+            A[i + 3, j] = A21[i, j]
+            A[i + 3, j + 3] = A22[i, j]
+    return A

@@ -44,6 +44,7 @@ import warp as wp
 
 wp.config.quiet = True
 
+from warp_animats.physics.backend import Replay  # noqa: E402
 from warp_animats.rollout import Evaluator  # noqa: E402
 from warp_animats.scene import load_scene  # noqa: E402
 
@@ -147,7 +148,8 @@ def time_parts(ev: Evaluator, steps: int) -> Parts:
     """Times each part of the pipeline alone on ``ev``'s model, ``steps`` calls each (control-step parts: fewer).
 
     The physics parts are the recorded launches of the very step every rollout runs
-    (``PhysicsStep.parts``), replayed on the same input state every call, so each call does the same work.
+    (``PhysicsStep.parts``), replayed (``physics.backend.Replay``, as the rollouts replay them) on the same input
+    state every call, so each call does the same work.
     """
     w, d = ev.world, ev.device
     sim = ev.scene.simulation
@@ -155,21 +157,18 @@ def time_parts(ev: Evaluator, steps: int) -> Parts:
     parts = w.physics.parts(w.state, w.next_state, w.control, sim.dt)
 
     def replay(*names):
-        launches = [x for name in names for x in parts.get(name, [])]
+        return Replay([x for name in names for x in parts.get(name, [])]).run
 
-        def run():
-            for launch in launches:
-                launch.launch()
-
-        return run
+    def recorded(launches):
+        return Replay(launches).run
 
     return Parts(
         water=_seconds_per_call(replay("water"), steps, d),
         muscles=_seconds_per_call(replay("muscles", "hinge_torques"), steps, d),
-        network=_seconds_per_call(ev.sense_and_act, control_calls, d) / sim.substeps,
+        network=_seconds_per_call(recorded(ev.sense_and_act(record=True)), control_calls, d) / sim.substeps,
         integrator=_seconds_per_call(replay("implicit_drag", "solver"), steps, d),
         other=_seconds_per_call(replay("force_velocity", "force_terms"), steps, d)
-        + _seconds_per_call(ev.track, control_calls, d) / sim.substeps,
+        + _seconds_per_call(recorded(ev.track(record=True)), control_calls, d) / sim.substeps,
     )
 
 

@@ -170,11 +170,12 @@ class Animat:
         self.input_offset = wp.array(np.array(offset, np.float32), dtype=float, device=d)
         self.input_scale = wp.array(np.array(scale, np.float32), dtype=float, device=d)
 
-    def eval_eyes(self, body_q: wp.array) -> None:
-        """Fills :attr:`eye_angle` and :attr:`eye_intensity` for ``body_q``."""
+    def eval_eyes(self, body_q: wp.array, *, record: bool = False):
+        """Fills :attr:`eye_angle` and :attr:`eye_intensity` for ``body_q`` (``record``: returns the launches, in a
+        list, not run, for replay)."""
         if self.eye_count == 0:
-            return
-        wp.launch(
+            return []
+        launch = wp.launch(
             sensor_kernels.eval_eyes,
             dim=self.eye_count,
             inputs=[
@@ -188,12 +189,15 @@ class Animat:
             ],
             outputs=[self.eye_angle, self.eye_intensity],
             device=self.device,
+            record_cmd=record,
         )
+        return [launch] if record else []
 
-    def eval_inputs(self, sensors: wp.array, x: wp.array) -> None:
-        """Network inputs of every copy from the current eyes and hinge angles: raw ``sensors`` and scaled ``x``."""
+    def eval_inputs(self, sensors: wp.array, x: wp.array, *, record: bool = False):
+        """Network inputs of every copy from the current eyes and hinge angles: raw ``sensors`` and scaled ``x``
+        (``record``: returns the launches, in a list, not run, for replay)."""
         w = self.world
-        wp.launch(
+        launch = wp.launch(
             controller_kernels.eval_inputs,
             dim=(self.copies, self.shape.n_inputs),
             inputs=[
@@ -209,7 +213,9 @@ class Animat:
             ],
             outputs=[sensors, x],
             device=self.device,
+            record_cmd=record,
         )
+        return [launch] if record else []
 
     def geometry(self) -> AnimatGeometry:
         """The static description used by the USD export and the figures."""

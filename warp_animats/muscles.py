@@ -325,17 +325,20 @@ class DriveArrays:
         )
 
 
-def eval_drive_targets(drives: DriveArrays, command: wp.array, hinge_target: wp.array) -> None:
-    """Writes each driven hinge's target angle (rad) into ``hinge_target``."""
+def eval_drive_targets(drives: DriveArrays, command: wp.array, hinge_target: wp.array, *, record: bool = False):
+    """Writes each driven hinge's target angle (rad) into ``hinge_target`` (``record``: returns the launches, in a
+    list, not run, for replay)."""
     if drives.drive_count == 0:
-        return
-    wp.launch(
+        return []
+    launch = wp.launch(
         muscle_kernels.eval_drive_targets,
         dim=drives.drive_count,
         inputs=[command, drives.drive_command_index, drives.drive_lower, drives.drive_upper, drives.drive_hinge],
         outputs=[hinge_target],
         device=hinge_target.device,
+        record_cmd=record,
     )
+    return [launch] if record else []
 
 
 def moment_arm(scene, muscle: str, joint: str, angle_deg: float) -> float:

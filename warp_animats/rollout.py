@@ -9,7 +9,8 @@ A copy whose state turns NaN, moves faster than ``max_speed`` or farther than ``
 marked failed, frozen at its rest pose and gets fitness ``inf`` (ESP counts it as the worst); copies never interact,
 so the others are unaffected bit for bit.
 
-On CUDA devices one control step is captured as a CUDA graph and replayed; on the CPU the same launches run directly.
+On CUDA devices one control step is captured as a CUDA graph and replayed; on the CPU its launches are recorded once
+and replayed (``physics.backend.Replay``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from .kernels import rollout as rollout_kernels
 from .muscles import eval_drive_targets
 from .network import NetworkShape
 from .physics import eval_hinge_angles
+from .physics.backend import HostCall, Replay
 from .recording import AnimatGeometry, Recording
 from .scene import Scene
 from .transforms import quat_multiply, quat_rotate
@@ -93,7 +95,9 @@ class Evaluator:
         self.use_graph = self.device.is_cuda if use_graph is None else bool(use_graph and self.device.is_cuda)
         self._graph = None
         self._graph_warm = False
-        self._physics_launches = None
+        self._physics_recorded = None
+        self._physics_replay = None
+        self._control_replay = None  # on the CPU: one control step's launches, recorded (as a graph on CUDA)
         if self.world.water is None:
             raise ValueError(f"scene '{scene.name}' has no water: the rollout needs it (it also clears body_f)")
         try:
@@ -141,29 +145,35 @@ class Evaluator:
         self.hidden = wp.zeros((n, shape.n_hidden), dtype=float, device=d)
         self.hidden_next = wp.zeros((n, shape.n_hidden), dtype=float, device=d)
         self._graph = None
+        self._control_replay = None
 
     # -- one control step ------------------------------------------------------------------------------------------
 
-    def sense_and_act(self) -> None:
-        """Eyes and joint angles -> network inputs -> one network step -> commands and drive targets of every copy."""
+    def sense_and_act(self, *, record: bool = False):
+        """Eyes and joint angles -> network inputs -> one network step -> commands and drive targets of every copy
+        (``record``: returns the launches, not run, for replay)."""
         w, a = self.world, self.animat
-        a.eval_eyes(w.state.body_q)
-        eval_hinge_angles(w.model, w.state.body_q, w.hinge_q)
-        a.eval_inputs(self.sensors, self.x)
+        launches = a.eval_eyes(w.state.body_q, record=record)
+        angles = eval_hinge_angles(w.model, w.state.body_q, w.hinge_q, record=record)
+        launches += [angles] if record and angles is not None else []
+        launches += a.eval_inputs(self.sensors, self.x, record=record)
         s = self.net_shape
-        wp.launch(
+        network = wp.launch(
             controller_kernels.eval_network,
             dim=self.capacity,
             inputs=[self.genome, self.x, s.n_inputs, s.n_hidden, s.n_outputs],
             outputs=[self.hidden, self.hidden_next, w.control.command],
             device=self.device,
+            record_cmd=record,
         )
-        eval_drive_targets(w.drives, w.control.command, w.control.hinge_target)
+        launches += [network] if record else []
+        launches += eval_drive_targets(w.drives, w.control.command, w.control.hinge_target, record=record)
+        return launches if record else None
 
     def _record_physics(self) -> list:
         """The world's physics step recorded once for each parity (state A -> B and B -> A).
 
-        Replaying ``wp.Launch`` objects skips the packing of ~20 arguments per launch, most of a CPU step at small N.
+        Replaying recorded launches skips the packing of ~20 arguments per launch, most of a CPU step at small N.
         """
         w = self.world
         dt = self.scene.simulation.dt
@@ -172,22 +182,28 @@ class Evaluator:
             for s_in, s_out in ((w.state, w.next_state), (w.next_state, w.state))
         ]
 
-    def _physics(self):
+    def _physics_launches(self) -> list:
+        """The recorded launches of one control step's physics substeps (ending in state A)."""
         w = self.world
-        if self._physics_launches is None:
-            self._physics_launches = self._record_physics()
-        for k in range(self.scene.simulation.substeps):
-            for launch in self._physics_launches[k % 2]:
-                launch.launch()
+        if self._physics_recorded is None:
+            self._physics_recorded = self._record_physics()
+        launches = [x for k in range(self.scene.simulation.substeps) for x in self._physics_recorded[k % 2]]
         if not self._even:  # the result is in the other buffer: copy it back, so every control step starts in A
-            w.state.assign(w.next_state)
+            launches.append(HostCall(w.state.assign, w.next_state))
+        return launches
 
-    def track(self, *, accumulate: bool = True) -> None:
+    def _physics(self):
+        if self._physics_replay is None:
+            self._physics_replay = Replay(self._physics_launches())
+        self._physics_replay.run()
+
+    def track(self, *, accumulate: bool = True, record: bool = False):
         """Measures every copy's distance to the light (adding it to the fitness with ``accumulate``), marks copies
-        that turned NaN, too fast or too far as failed and freezes them at their start pose."""
+        that turned NaN, too fast or too far as failed and freezes them at their start pose (``record``: returns the
+        launches, not run, for replay)."""
         w = self.world
         model = w.model
-        wp.launch(
+        tracking = wp.launch(
             rollout_kernels.eval_tracking,
             dim=self.capacity,
             inputs=[
@@ -205,14 +221,17 @@ class Evaluator:
             ],
             outputs=[self.failed, self.position, self.distance, self.fitness],
             device=self.device,
+            record_cmd=record,
         )
-        wp.launch(
+        freeze = wp.launch(
             rollout_kernels.freeze_failed,
             dim=model.body_count,
             inputs=[self.failed, model.bodies_per_copy, self._start_q],
             outputs=[w.state.body_q, w.state.body_qd],
             device=self.device,
+            record_cmd=record,
         )
+        return [tracking, freeze] if record else None
 
     def _control_step(self):
         self.sense_and_act()
@@ -227,7 +246,14 @@ class Evaluator:
 
     def control_step(self) -> None:
         """One control step of every copy: :meth:`sense_and_act`, the physics substeps, :meth:`track` (on CUDA the
-        second call captures it as a graph and later calls replay it)."""
+        second call captures it as a graph and later calls replay it; on the CPU its launches are recorded once and
+        replayed, ``physics.backend.Replay``: the same launches with the same arguments)."""
+        if not self.use_graph and self.device.is_cpu:
+            if self._control_replay is None:
+                launches = self.sense_and_act(record=True) + self._physics_launches()
+                self._control_replay = Replay(launches + self.track(accumulate=True, record=True))
+            self._control_replay.run()
+            return
         if not self.use_graph:
             self._control_step()
             return

@@ -18,7 +18,7 @@ import warp as wp
 
 from .. import mesh as meshlib
 
-__all__ = ["UP", "Articulation", "build_articulation", "integrate_bodies"]
+__all__ = ["UP", "Articulation", "HostCall", "Replay", "build_articulation", "integrate_bodies"]
 
 wp.config.quiet = True  # no banner when the runtime initialises
 
@@ -211,3 +211,52 @@ def integrate_bodies(model, state_in, state_out, dt: float, *, record: bool) -> 
         device=model.device,
         record_cmd=record,
     )
+
+
+class HostCall:
+    """A host call among recorded launches: ``.launch()`` runs ``fn(*args)``."""
+
+    def __init__(self, fn, *args):
+        self.fn, self.args = fn, args
+
+    def launch(self):
+        self.fn(*self.args)
+
+
+class Replay:
+    """Recorded launches (``wp.Launch``, or anything with ``.launch()``) replayed in order by :meth:`run`.
+
+    On the CPU Warp's ``Launch.launch()`` builds a new ctypes argument type and struct at every call (~30 us, most of
+    a small launch); here each CPU launch's struct is built once and its kernel entry called directly with it: the
+    same entry and the same argument values, so results are bit for bit those of ``.launch()``. The arrays bound at
+    recording must stay alive (they do: the states and scratch arrays live as long as their model). Anything else
+    (a CUDA launch, a host call) replays through its own ``.launch()``.
+    """
+
+    def __init__(self, launches):
+        self._calls = [_replayer(x) for x in launches]
+
+    def run(self) -> None:
+        for call in self._calls:
+            call()
+
+
+def _replayer(launch):
+    """A no-argument call that replays ``launch``."""
+    import ctypes
+
+    if not isinstance(launch, wp.Launch) or not launch.device.is_cpu or launch.adjoint:
+        return launch.launch
+    kernel, params = launch.kernel, launch.params
+    fields = [(arg.label, type(params[1 + i])) for i, arg in enumerate(kernel.adj.args)]
+    args = type("ArgsStruct", (ctypes.Structure,), {"_fields_": fields})()
+    for i, (name, _kind) in enumerate(fields):
+        setattr(args, name, params[1 + i])
+    forward, bounds, ref = launch.hooks.forward, params[0], ctypes.byref(args)
+    keep = (launch, args)  # the struct and the launch's own parameters outlive the call
+
+    def call():
+        forward(bounds, ref)
+        return keep
+
+    return call

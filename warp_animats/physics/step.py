@@ -20,6 +20,7 @@ from ..kernels import articulation as articulation_kernels
 from ..kernels import joints as joint_kernels
 from ..muscles import MuscleArrays, eval_muscles
 from ..water import TriangleArrays, Water, eval_implicit_drag, eval_water
+from .backend import HostCall
 from .model import Model
 from .solver import Solver
 from .state import Control, State
@@ -29,16 +30,6 @@ __all__ = ["ForceTerm", "PhysicsStep", "eval_hinge_angles"]
 #: An extra force: ``term(state)`` adds its wrenches to ``state.body_f`` (with Warp launches, so it replays and
 #: captures like the built-in forces).
 ForceTerm = Callable[[State], None]
-
-
-class _Call:
-    """A host call among recorded launches (``.launch()`` runs it)."""
-
-    def __init__(self, fn, *args):
-        self.fn, self.args = fn, args
-
-    def launch(self):
-        self.fn(*self.args)
 
 
 def eval_hinge_angles(model: Model, body_q: wp.array, hinge_q: wp.array, *, record: bool = False):
@@ -145,7 +136,7 @@ class PhysicsStep:
                 overwrite=True, drag_jac=self.drag_jac, record=record,
             )
         else:
-            parts["water"] = [_Call(state.body_f.zero_)]
+            parts["water"] = [HostCall(state.body_f.zero_)]
             if not record:
                 state.body_f.zero_()
         if m.has_added_mass and self.added_mass_terms:
@@ -161,7 +152,7 @@ class PhysicsStep:
             else []
         )
         parts["hinge_torques"] = [self._hinge_torques(state, control, record)] if m.hinge_count else []
-        parts["force_terms"] = [_Call(term, state) for term in self.force_terms]
+        parts["force_terms"] = [HostCall(term, state) for term in self.force_terms]
         if not record:
             for term in self.force_terms:
                 term(state)
