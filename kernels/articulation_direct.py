@@ -6,10 +6,11 @@ iterations on all the copy's hinge rows at once (per hinge: 3 rows hinge points 
 most 1 angle row: a hard limit where violated, an inequality whose multiplier never pulls, else the compliant servo
 with XPBD compliance ``1 / (ke dt^2)``), each solving ``(J W J^T + alpha) dlambda = -C - alpha lambda`` exactly,
 until every residual is at float32 rounding (``newton_tolerance``) or ``newton_iterations`` are done. ``J`` is the
-step's start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a Cholesky factor
-within each row's envelope, the hinges in :func:`elimination_order` (reverse Cuthill-McKee), which makes the fish's
-chain and the frog's tree a band two hinges wide: linear in the hinges, as Baraff 1996. The velocity update is the
-Gauss-Seidel one (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Rationale and measurements:
+step's start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a block Cholesky
+factor (one 6x6 block per hinge, ``block6``) within each block row's envelope, the hinges in
+:func:`elimination_order` (reverse Cuthill-McKee), which makes the fish's chain and the frog's tree a band two hinges
+wide: linear in the hinges, as Baraff 1996. The velocity update is the Gauss-Seidel one
+(``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Rationale and measurements:
 ``docs/design/throughput.md``, "A direct hinge solve".
 """
 
@@ -18,10 +19,6 @@ import warp as wp
 from .articulation import com_of, inv_inertia_world, store_projected_twist, turned
 from .block6 import blocks6, cholesky6, from_blocks6, lower_inverse6, matvec6, matvec6_t, mul6_nt
 from .joints import hinge_angle_of
-
-#: Rows per hinge, one 6x6 block of the solve: 3 hinge-point rows, 2 axis rows, 1 angle row (a limit or a servo, or
-#: an identity row).
-ROWS_PER_HINGE = wp.constant(6)
 
 #: Angle-row kinds (``hinge_kind``): none; the lower or upper hard limit (compliance 0); the servo (compliance
 #: ``1 / (ke dt^2)``); a limit released this iteration (its multiplier summed over the step would pull: the row is
