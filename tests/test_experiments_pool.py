@@ -125,7 +125,7 @@ def test_one_committed_report_pooled_alone_is_its_own_claim1_table():
 
 
 def test_the_committed_reports_that_cannot_be_pooled_are_refused_with_the_reason():
-    with pytest.raises(pool.PoolError, match="muscle_fish seed 0 is also in"):
-        pool.pool([DOCS / "scenestep", DOCS / "scenestep-v021"])  # the same 0.2.1 runs twice
+    # (the same runs twice: test_pool_claim1_refuses_reports_it_cannot_pool_and_says_why; the committed pair of 0.2.1
+    # reports that shared seeds left the tree with scenestep)
     with pytest.raises(pool.PoolError, match="setting scene_step = False differs"):
         pool.pool([DOCS / "scenestep-v021", DOCS])  # another physics step: a setting, checked before the seeds
