@@ -27,14 +27,13 @@ def cluster():
     ray.shutdown()
 
 
-@pytest.fixture(scope="module")
-def batch():
+def _batch(episode_seconds: float):
     """A scene and a batch of 7 random networks with start headings and per-network muscle stiffness."""
     from warp_animats.network import NetworkShape
     from warp_animats.run import scene_with_episode
     from warp_animats.scene import load_scene
 
-    scene = scene_with_episode(load_scene("plate_fish"), 0.5)
+    scene = scene_with_episode(load_scene("plate_fish"), episode_seconds)
     shape = NetworkShape(scene.n_inputs, 4, scene.n_outputs)
     rng = np.random.default_rng(7)
     n, muscles = 7, len(scene.muscles)
@@ -47,12 +46,34 @@ def batch():
     return scene, rng.normal(0.0, 1.0, (n, shape.genome_size)), kw
 
 
-@pytest.fixture(scope="module")
-def reference(batch):
+def _reference(batch):
     from warp_animats.rollout import Evaluator
 
     scene, genomes, kw = batch
     return Evaluator(scene, capacity=8, device="cpu").evaluate(genomes, **kw)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    return _batch(0.5)
+
+
+@pytest.fixture(scope="module")
+def reference(batch):
+    return _reference(batch)
+
+
+@pytest.fixture(scope="module")
+def long_batch():
+    """The same networks over 30-s episodes: a slice of 4 takes some 0.5 s on one core (0.5-s episodes take about
+    10 ms, less than Ray's round trip), so an actor killed just after the submit is always killed with its slice
+    unfinished, however fast the rollouts become."""
+    return _batch(30.0)
+
+
+@pytest.fixture(scope="module")
+def long_reference(long_batch):
+    return _reference(long_batch)
 
 
 def _same(a, b):
@@ -82,30 +103,30 @@ def test_ray_actors_give_the_local_fitness_bit_for_bit(cluster, batch, reference
     assert "2 actor(s) ready on 1 node(s)" in lines[0] and "env-steps/s per actor" in lines[-1]
 
 
-def test_an_actor_killed_mid_generation_has_its_slice_run_again(cluster, batch, reference):
+def test_an_actor_killed_mid_generation_has_its_slice_run_again(cluster, long_batch, long_reference):
     import ray
 
     from warp_animats.ray_eval import RayEvaluator
 
-    scene, genomes, kw = batch
+    scene, genomes, kw = long_batch
     lines = []
     with RayEvaluator(scene, capacity=8, actors=2, device="cpu", log=lines.append) as ev:
         job = ev.submit(genomes, **kw)
-        time.sleep(0.1)  # both slices under way (each takes about half a second)
-        assert job["inflight"] and not job["queue"]
-        ray.kill(ev.slots[0].actor)
-        _same(ev.gather(job), reference)
+        assert len(job["inflight"]) == 2 and not job["queue"]  # both slices sent out
+        ray.kill(ev.slots[0].actor)  # at once: its slice (about 0.5 s) cannot have finished
+        _same(ev.gather(job), long_reference)
         assert (ev.lost, ev.rerun) == (1, 1) and [s["replaced"] for s in ev.stats()] == [1, 0]
         assert any("lost an actor" in ln and "networks 0 to 3 run again" in ln for ln in lines)
 
 
 @pytest.mark.slow
-def test_every_busy_actor_killed_the_slices_wait_for_replacements(cluster, batch, reference):
+def test_every_busy_actor_killed_the_slices_wait_for_replacements(cluster, long_batch, long_reference):
     import ray
 
     from warp_animats.ray_eval import RayEvaluator
 
-    scene, genomes, kw = batch
+    scene, genomes, kw = long_batch
+    reference = long_reference
     with RayEvaluator(scene, capacity=8, actors=2, device="cpu") as ev:
         _same(ev.gather(ev.submit(genomes, **kw)), reference)
         # the next generation: both actors killed with their slices under way; the slices wait for replacements
