@@ -67,6 +67,7 @@ def eval_hinge_torque(
     hinge_axis: wp.array(dtype=wp.vec3),
     hinge_stiffness: wp.array(dtype=float),
     hinge_target: wp.array(dtype=float),
+    hinge_target_prev: wp.array(dtype=float),
     hinge_damping: wp.array(dtype=float),
     hinge_lower: wp.array(dtype=float),
     hinge_upper: wp.array(dtype=float),
@@ -79,7 +80,9 @@ def eval_hinge_torque(
     end stops.
 
     ``tau = ke (target - theta) - kd dtheta/dt`` (the target clamped to the limits; a PD servo where a drive sets
-    the target), plus beyond a soft limit ``limit_ke (limit - theta) - limit_kd dtheta/dt``. ``body_qd`` is the twist
+    the target), plus beyond a soft limit ``limit_ke (limit - theta) - limit_kd dtheta/dt``. Where the target jumped
+    since the last step (``hinge_target_prev``) the spring pulls toward the mean of the two; where the previous target
+    is NaN (the first step of an episode, from rest) the torque is halved. ``body_qd`` is the twist
     the step evaluates velocity-dependent forces at. The torque turns the child about the world hinge axis and the
     parent the other way: a pure couple, so it is the same about either centre of mass.
     """
@@ -91,7 +94,11 @@ def eval_hinge_torque(
     theta = hinge_angle_of(qp, qc, fp, wp.transform_get_rotation(hinge_X_c[tid]), hinge_axis[tid])
     lower = hinge_lower[tid]
     upper = hinge_upper[tid]
-    tau = hinge_stiffness[tid] * (wp.clamp(hinge_target[tid], lower, upper) - theta)
+    target = wp.clamp(hinge_target[tid], lower, upper)
+    before = hinge_target_prev[tid]
+    if before != hinge_target[tid] and not wp.isnan(before):
+        target = 0.5 * (target + wp.clamp(before, lower, upper))  # a kick across the target's jump
+    tau = hinge_stiffness[tid] * (target - theta)
     ke = hinge_limit_ke[tid]
     kd = hinge_damping[tid]
     a = wp.quat_rotate(qp * fp, hinge_axis[tid])
@@ -105,6 +112,8 @@ def eval_hinge_torque(
             tau = tau + wp.max(ke * (lower - theta) - hinge_limit_kd[tid] * rate, 0.0)
         else:
             tau = tau + wp.min(ke * (upper - theta) - hinge_limit_kd[tid] * rate, 0.0)
+    if wp.isnan(before):  # the first step from rest (held before): a half kick
+        tau = 0.5 * tau
     if tau != 0.0:
         t = tau * a
         body_f[bc] = body_f[bc] + wp.spatial_vector(t, wp.vec3(0.0))
@@ -123,6 +132,7 @@ def eval_hinge_torques(
     hinge_axis: wp.array(dtype=wp.vec3),
     hinge_stiffness: wp.array(dtype=float),
     hinge_target: wp.array(dtype=float),
+    hinge_target_prev: wp.array(dtype=float),
     hinge_damping: wp.array(dtype=float),
     hinge_lower: wp.array(dtype=float),
     hinge_upper: wp.array(dtype=float),
@@ -147,6 +157,7 @@ def eval_hinge_torques(
             hinge_axis,
             hinge_stiffness,
             hinge_target,
+            hinge_target_prev,
             hinge_damping,
             hinge_lower,
             hinge_upper,

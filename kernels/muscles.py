@@ -6,7 +6,8 @@ copy takes its muscles in order (no atomics: a fixed order on any device); wrenc
 (torque about the centre of mass, force), world frame.
 ``MUSCLE_SPRING`` (eqs 4-7): ``F = -k x - b dx/dt`` with ``x = L - l``, ``L = (1 + side * sigma * z) L(0)`` and
 ``z = 2 s - 1``; it pushes when compressed. ``MUSCLE_VISCOELASTIC`` (eqs 8-10): ``F = u - k u x - b u dx/dt`` with
-``u = U s``, clamped at 0 (it never pushes) and, with a tension limit ``c > 0``, at ``c u``.
+``u = U s``, clamped at 0 (it never pushes) and, with a tension limit ``c > 0``, at ``c u``. Where the command
+changed since ``command_prev`` the pull is the mean of the tensions under both (NaN before: half the tension).
 :func:`eval_drive_targets` maps a command ``s`` in [0, 1] onto a driven hinge's limits. The models in full:
 ``docs/design/muscles.md``.
 """
@@ -84,6 +85,7 @@ def eval_muscle(
     muscle_tension_limit: wp.array(dtype=float),
     muscle_command_index: wp.array(dtype=wp.int32),
     command: wp.array(dtype=float),
+    command_prev: wp.array(dtype=float),
     # outputs
     muscle_length: wp.array(dtype=float),
     muscle_velocity: wp.array(dtype=float),
@@ -122,6 +124,25 @@ def eval_muscle(
         muscle_tension_limit[tid],
         command[muscle_command_index[tid]],
     )
+    # across a command's jump the kick takes the mean of the tensions before and after (NaN before: none)
+    s_prev = command_prev[muscle_command_index[tid]]
+    if wp.isnan(s_prev):
+        tension = 0.5 * tension
+    elif s_prev != command[muscle_command_index[tid]]:
+        before = muscle_tension(
+            muscle_kind[tid],
+            length,
+            velocity,
+            muscle_rest_length[tid],
+            muscle_stiffness[tid],
+            muscle_damping[tid],
+            muscle_sigma[tid],
+            muscle_side[tid],
+            muscle_max_force[tid],
+            muscle_tension_limit[tid],
+            s_prev,
+        )
+        tension = 0.5 * (tension + before)
     muscle_length[tid] = length
     muscle_velocity[tid] = velocity
     muscle_force[tid] = tension
@@ -162,6 +183,7 @@ def eval_muscles(
     muscle_tension_limit: wp.array(dtype=float),
     muscle_command_index: wp.array(dtype=wp.int32),
     command: wp.array(dtype=float),
+    command_prev: wp.array(dtype=float),
     muscles_per_copy: int,
     # outputs
     muscle_length: wp.array(dtype=float),
@@ -191,6 +213,7 @@ def eval_muscles(
             muscle_tension_limit,
             muscle_command_index,
             command,
+            command_prev,
             muscle_length,
             muscle_velocity,
             muscle_force,
@@ -212,3 +235,20 @@ def eval_drive_targets(
     tid = wp.tid()
     s = wp.clamp(command[drive_command_index[tid]], 0.0, 1.0)
     hinge_target[drive_hinge[tid]] = drive_lower[tid] + s * (drive_upper[tid] - drive_lower[tid])
+
+
+@wp.kernel
+def store_controls(
+    command: wp.array(dtype=float),
+    hinge_target: wp.array(dtype=float),
+    # outputs
+    command_prev: wp.array(dtype=float),
+    hinge_target_prev: wp.array(dtype=float),
+):
+    """After a step: the commands and hinge targets it kicked with become the previous ones (the next step kicks
+    with them as they are unless the controller changes them)."""
+    i = wp.tid()
+    if i < command.shape[0]:
+        command_prev[i] = command[i]
+    if i < hinge_target.shape[0]:
+        hinge_target_prev[i] = hinge_target[i]

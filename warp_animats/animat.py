@@ -118,6 +118,7 @@ class Animat:
             drives=drives,
             command_count=scene.n_outputs,
             device=device,
+            zero_order_hold=True,  # the network's outputs hold over a control step
             solver=SolverConfig(iterations=scene.simulation.joint_iterations, solver=scene.simulation.joint_solver),
         )
         self.device = self.world.device

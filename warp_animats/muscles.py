@@ -237,9 +237,13 @@ def eval_muscles(
     command: wp.array,
     body_f: wp.array,
     *,
+    command_prev: wp.array | None = None,
     record: bool = False,
 ) -> list | None:
     """Adds every muscle's pull to ``body_f`` and records lengths, velocities and tensions.
+
+    With ``command_prev`` (the commands of the last step, a zero-order hold) a muscle whose command changed pulls
+    with the mean of its tensions under both, one whose previous command is NaN with half its tension.
 
     With ``record`` the launch is returned as a ``wp.Launch`` (not run) for replay with ``.launch()``.
     """
@@ -266,6 +270,7 @@ def eval_muscles(
             muscles.muscle_tension_limit,
             muscles.muscle_command_index,
             command,
+            command if command_prev is None else command_prev,
             muscles.muscles_per_copy,
         ],
         outputs=[muscles.muscle_length, muscles.muscle_velocity, muscles.muscle_force, body_f],

@@ -294,6 +294,7 @@ class Evaluator:
         self.failed.zero_()
         self.fitness.zero_()
         w.control.command.fill_(0.5)
+        w.control.hold()  # at rest before t = 0: the first step's muscles and drives kick by half
         self.track(accumulate=False)
 
     def _turned_rest_pose(self, start_heading: np.ndarray) -> np.ndarray:

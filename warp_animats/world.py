@@ -32,6 +32,9 @@ class World:
         command_count: Commands (network outputs) per animat.
         device: Warp device.
         solver: Time-step options.
+        zero_order_hold: Commands and hinge targets hold from the step they are set on until changed, and the step
+            after a change kicks across the jump (:class:`warp_animats.physics.Control`): a controller's outputs
+            held over its period. Off: each step kicks with the values it finds.
 
     Attributes:
         model: The articulated model (:class:`warp_animats.physics.Model`).
@@ -56,6 +59,7 @@ class World:
         command_count: int = 0,
         device=None,
         solver: SolverConfig | None = None,
+        zero_order_hold: bool = False,
     ):
         self.water = water
         parent = [-1] * len(bodies)
@@ -75,7 +79,7 @@ class World:
         )
         self.state = self.model.state()
         self.next_state = self.model.state()
-        self.control = self.model.control(command_count)
+        self.control = self.model.control(command_count, zero_order_hold=zero_order_hold)
         self.hinge_q = wp.zeros(max(self.model.hinge_count, 1), dtype=float, device=self.device)
         self.command_count = command_count
         rest_q = self.state.body_q.numpy()[: len(bodies)].astype(np.float64)

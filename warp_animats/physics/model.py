@@ -182,13 +182,17 @@ class Model:
             body_qd_last=wp.zeros(n, dtype=wp.spatial_vector, device=d),
         )
 
-    def control(self, command_count: int = 0) -> Control:
-        """A new control: every hinge target 0, ``command_count`` commands per copy at 0.5 (relaxed)."""
+    def control(self, command_count: int = 0, *, zero_order_hold: bool = False) -> Control:
+        """A new control: every hinge target 0, ``command_count`` commands per copy at 0.5 (relaxed); with
+        ``zero_order_hold`` the previous values NaN (held at rest before: the first step kicks by half)."""
         d = self.device
+        n, h = max(self.copies * command_count, 1), max(self.hinge_count, 1)
         return Control(
-            hinge_target=wp.zeros(max(self.hinge_count, 1), dtype=float, device=d),
-            command=wp.full(max(self.copies * command_count, 1), 0.5, dtype=float, device=d),
+            hinge_target=wp.zeros(h, dtype=float, device=d),
+            command=wp.full(n, 0.5, dtype=float, device=d),
             command_count=int(command_count),
+            command_prev=wp.full(n, math.nan, dtype=float, device=d) if zero_order_hold else None,
+            hinge_target_prev=wp.full(h, math.nan, dtype=float, device=d) if zero_order_hold else None,
         )
 
     def check_step(self, dt: float) -> None:

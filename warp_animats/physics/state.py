@@ -56,8 +56,29 @@ class Control:
         command: Commands ``s`` in [0, 1] of every copy (muscle activations, drive targets mapped onto the hinge
             limits), float32 [copies * command_count]; 0.5 relaxes a spring pair.
         command_count: Commands per copy.
+        command_prev: With a zero-order hold, the commands the last step kicked with, float32
+            [copies * command_count]; NaN: none (held at rest before). None: no hold.
+        hinge_target_prev: With a zero-order hold, the hinge targets the last step kicked with, float32 [H], rad;
+            NaN: none. None: no hold.
+
+    With a zero-order hold (``command_prev`` set) commands and targets hold from the step they are set on until
+    changed. A step's kick spans half a step on each side of its start, so the step after a change kicks with the
+    mean of the muscle tensions and drive springs under the old and the new values (the exact impulse of a force
+    that jumps at the step's start), with NaN before with half of them; every step then stores what it used. The
+    forces it evaluates (``PhysicsStep.eval_forces``) are that kick's. Values set anew at every step as samples
+    of a smooth signal are then taken half a step late. Without the hold each step kicks with the values it finds.
     """
 
     hinge_target: wp.array
     command: wp.array
     command_count: int = 0
+    command_prev: wp.array | None = None
+    hinge_target_prev: wp.array | None = None
+
+    def hold(self) -> None:
+        """Marks the next step as the first from rest (the animat held before it): its muscles and drives kick by
+        half. Needs the zero-order hold."""
+        if self.command_prev is None:
+            raise ValueError("Control.hold needs a zero-order hold (Model.control(..., zero_order_hold=True))")
+        self.command_prev.fill_(float("nan"))
+        self.hinge_target_prev.fill_(float("nan"))

@@ -18,6 +18,7 @@ import warp as wp
 from .. import added_mass
 from ..kernels import articulation as articulation_kernels
 from ..kernels import joints as joint_kernels
+from ..kernels import muscles as muscle_kernels
 from ..muscles import MuscleArrays, eval_muscles
 from ..water import TriangleArrays, Water, eval_implicit_drag, eval_water
 from .backend import HostCall
@@ -147,6 +148,7 @@ class PhysicsStep:
             parts["water"] = [*(parts["water"] or []), kirchhoff]
         parts["muscles"] = (
             eval_muscles(self.muscles, state.body_q, self.body_qd_force, m.body_com, control.command, state.body_f,
+                         command_prev=control.command if control.command_prev is None else control.command_prev,
                          record=record)
             if self.muscles is not None
             else []
@@ -170,6 +172,17 @@ class PhysicsStep:
             parts["solver"] = self.solver.record_step(state_in, state_out, control, dt)
         else:
             self.solver.step(state_in, state_out, control, dt)
+        if control.command_prev is not None:  # the zero-order hold: what this step kicked with
+            store = wp.launch(
+                muscle_kernels.store_controls,
+                dim=max(control.command.shape[0], control.hinge_target.shape[0]),
+                inputs=[control.command, control.hinge_target],
+                outputs=[control.command_prev, control.hinge_target_prev],
+                device=self.model.device,
+                record_cmd=record,
+            )
+            if record:
+                parts["solver"] = [*parts["solver"], store]
         return parts
 
     def _hinge_torques(self, state, control, record):
@@ -187,6 +200,7 @@ class PhysicsStep:
                 m.hinge_axis,
                 m.hinge_stiffness,
                 control.hinge_target,
+                control.hinge_target if control.hinge_target_prev is None else control.hinge_target_prev,
                 m.hinge_damping,
                 m.hinge_lower,
                 m.hinge_upper,
