@@ -111,38 +111,34 @@ def eval_muscle(
         p0 = p1
         v0 = v1
 
-    tension = muscle_tension(
-        muscle_kind[tid],
-        length,
-        velocity,
-        muscle_rest_length[tid],
-        muscle_stiffness[tid],
-        muscle_damping[tid],
-        muscle_sigma[tid],
-        muscle_side[tid],
-        muscle_max_force[tid],
-        muscle_tension_limit[tid],
-        command[muscle_command_index[tid]],
-    )
-    # across a command's jump the kick takes the mean of the tensions before and after (NaN before: none)
+    # across a command's jump the kick takes the mean of the tensions under the previous command and this one
+    # (a NaN before stands for no pull: half of this one's)
+    s_now = command[muscle_command_index[tid]]
     s_prev = command_prev[muscle_command_index[tid]]
-    if wp.isnan(s_prev):
+    kicks = int(1)
+    if s_prev != s_now:  # also where s_prev is NaN
+        kicks = 2
+    tension = float(0.0)
+    for k in range(kicks):
+        s = s_now
+        if k == 1:
+            s = s_prev
+        if not wp.isnan(s):
+            tension = tension + muscle_tension(
+                muscle_kind[tid],
+                length,
+                velocity,
+                muscle_rest_length[tid],
+                muscle_stiffness[tid],
+                muscle_damping[tid],
+                muscle_sigma[tid],
+                muscle_side[tid],
+                muscle_max_force[tid],
+                muscle_tension_limit[tid],
+                s,
+            )
+    if kicks == 2:
         tension = 0.5 * tension
-    elif s_prev != command[muscle_command_index[tid]]:
-        before = muscle_tension(
-            muscle_kind[tid],
-            length,
-            velocity,
-            muscle_rest_length[tid],
-            muscle_stiffness[tid],
-            muscle_damping[tid],
-            muscle_sigma[tid],
-            muscle_side[tid],
-            muscle_max_force[tid],
-            muscle_tension_limit[tid],
-            s_prev,
-        )
-        tension = 0.5 * (tension + before)
     muscle_length[tid] = length
     muscle_velocity[tid] = velocity
     muscle_force[tid] = tension

@@ -56,19 +56,24 @@ def test_a_step_stores_what_it_kicked_with(device):
     np.testing.assert_array_equal(world.control.command_prev.numpy(), [np.float32(0.7)])
 
 
-def _square_wave_muscles(dt, device, hold, seconds=0.2, period=0.01):
-    """The hinge angle at the end of every command period of a muscle pair in water whose command switches between
-    0.1 and 0.9 every ``period`` (held in between, as a controller's output)."""
-    world = _muscle_pair(device, hold, water=Water())
+def _square_wave(world, put, values, dt, seconds=0.2, period=0.01):
+    """The hinge angle at the end of every ``period`` of ``world`` whose control ``put(world, v)`` switches between
+    the two ``values`` every ``period`` (held in between, as a controller's output)."""
     per = round(period / dt)
     angles = []
     for n in range(round(seconds / dt)):
         if n % per == 0:
-            world.set_commands([0.9 if (n // per) % 2 == 0 else 0.1])
+            put(world, values[(n // per) % 2])
         world.step(dt)
         if (n + 1) % per == 0:
             angles.append(world.hinge_angles()[0, 0])
     return np.array(angles, dtype=np.float64)
+
+
+def _square_wave_muscles(dt, device, hold):
+    """A muscle pair in water whose command switches between 0.9 and 0.1."""
+    world = _muscle_pair(device, hold, water=Water())
+    return _square_wave(world, lambda w, v: w.set_commands([v]), (0.9, 0.1), dt)
 
 
 def test_muscles_under_a_square_wave_converge_at_second_order_with_the_hold_and_first_without(device):
@@ -86,21 +91,16 @@ def test_muscles_under_a_square_wave_converge_at_second_order_with_the_hold_and_
             assert max(ratios) < 3.0, (err, ratios)
 
 
-def _held_target(dt, device, hold, seconds=0.2, period=0.01):
-    """The hinge angle at the end of every period of a pair following a target of +-0.3 rad held over ``period``
-    through an explicit PD drive in water."""
+def _held_target(dt, device, hold):
+    """A pair following a target of +-0.3 rad through an explicit PD drive in water."""
     world = pair(device, water=Water(), drive_ke=0.02, drive_kd=5e-5)
     if hold:  # the same world with a held control
         world.control = world.model.control(0, zero_order_hold=True)
-    per = round(period / dt)
-    angles = []
-    for n in range(round(seconds / dt)):
-        if n % per == 0:
-            world.control.hinge_target.assign(np.array([0.3 if (n // per) % 2 == 0 else -0.3], dtype=np.float32))
-        world.step(dt)
-        if (n + 1) % per == 0:
-            angles.append(world.hinge_angles()[0, 0])
-    return np.array(angles, dtype=np.float64)
+
+    def put(w, v):
+        w.control.hinge_target.assign(np.array([v], dtype=np.float32))
+
+    return _square_wave(world, put, (0.3, -0.3), dt)
 
 
 def test_an_explicit_drive_under_a_held_target_converges_at_second_order_with_the_hold(device):
