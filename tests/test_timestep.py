@@ -387,8 +387,16 @@ def test_the_step_study_counts_random_networks_that_fail_and_refuses_bad_options
     assert "3 random networks (weights N(0, 3), seed 0), closed loop" in out
     rows = [line.split() for line in out.splitlines() if line.split()[:1] == ["0.01"]]
     assert len(rows) == 2 and rows[1][1] == "0"  # the open-loop row, then the random networks': none failed
+    assert float(rows[0][6]) > 0.0  # the hinges' deviation from the run at dt / 4, degrees
+    # several phases of the wave in one batch: the median and, in parentheses, the largest
+    assert main(["--dts", "0.01", "0.0025", "--seconds", "0.2", "--phases", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "median (largest) over 3 phases" in out
+    row = next(line for line in out.splitlines() if line.split()[:1] == ["0.01"])
+    med, big = (float(v.strip("()")) for v in row.split()[4:6])
+    assert 0.0 < med <= big
     for bad, field in ((["--random-networks", "-1"], "--random-networks"), (["--genome-scale", "0"], "--genome-scale"),
-                       (["--drag-integration", "semi"], "--drag-integration")):
+                       (["--drag-integration", "semi"], "--drag-integration"), (["--phases", "0"], "--phases")):
         with pytest.raises(SystemExit) as err:
             main(["--dts", "0.01", *bad])
         assert err.value.code == 2 and field in capsys.readouterr().err

@@ -1,8 +1,10 @@
 """How the fish's distance-to-light curve D(t) depends on the physics time step (``scripts/timestep_study.py``).
 
 Drives a scene open loop with a travelling wave of commands at a fixed control rate and prints, per time step dt,
-the largest deviation of D(t) from a run at dt / 4 over the episode, relative to the start distance D(0), and the
-relative deviation of the fitness sum_t D(t). Guarantees: every step's model is built (and its stability checked)
+the largest deviation of D(t) from a run at dt / 4 over the episode, relative to the start distance D(0), the
+relative deviation of the fitness sum_t D(t), and the largest deviation of any hinge angle (which D(t) can hide:
+a phase error of the stroke moves it little); with ``--phases`` the median (and largest) of each over the wave
+started at that many phases, one batch. Guarantees: every step's model is built (and its stability checked)
 before any runs, so a step too coarse for the scene is refused, naming it, before anything is simulated.
 """
 
@@ -37,6 +39,13 @@ def main(argv=None) -> int:
     p.add_argument("--amplitude", type=float, default=0.3, help="wave amplitude of the commands s (default 0.3)")
     p.add_argument("--frequency", type=float, default=1.5, help="wave frequency, Hz (default 1.5)")
     p.add_argument("--lag", type=float, default=1.0, help="phase lag between successive outputs, rad")
+    p.add_argument(
+        "--phases",
+        type=int,
+        default=1,
+        help="start the wave at this many phases, evenly spaced over a period, and report the median and the "
+        "largest deviation over them (default 1: the wave as it is)",
+    )
     p.add_argument("--iterations", type=int, default=None, help="joint iterations (default: the scene's)")
     p.add_argument(
         "--joint-solver",
@@ -64,6 +73,8 @@ def main(argv=None) -> int:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the random networks (default 0)")
     args = p.parse_args(argv)
+    if args.phases < 1:
+        p.error(f"--phases must be 1 or more, got {args.phases}")
     if args.random_networks < 0:
         p.error(f"--random-networks must be 0 or more, got {args.random_networks}")
     if not (np.isfinite(args.genome_scale) and args.genome_scale > 0.0):
@@ -81,10 +92,11 @@ def main(argv=None) -> int:
         p.error(f"--scene: {err}")
     no = base.n_outputs
 
+    phase = 2.0 * np.pi * np.arange(args.phases)[:, None] / args.phases  # [P, 1]
+    lags = np.arange(no)[None, :] * args.lag
+
     def wave(t):
-        return np.array(
-            [[0.5 + args.amplitude * np.sin(2 * np.pi * args.frequency * t - k * args.lag) for k in range(no)]]
-        )
+        return 0.5 + args.amplitude * np.sin(2 * np.pi * args.frequency * t - lags + phase)
 
     # every step's model is built (and its stability checked) before any runs, so that a step too coarse for the
     # scene is refused without losing the others' results
@@ -103,35 +115,52 @@ def main(argv=None) -> int:
             water = dataclasses.replace(water, drag_integration=args.drag_integration)
         try:
             scene = dataclasses.replace(base, simulation=sim, water=water)
-            evaluators.append((dt, sub, Evaluator(scene, capacity=1, device="cpu")))
+            evaluators.append((dt, sub, Evaluator(scene, capacity=args.phases, device="cpu")))
             if args.random_networks:
                 batched.append((dt, Evaluator(scene, capacity=args.random_networks, device="cpu")))
         except ValueError as err:
             p.error(f"--dts {dt:g}: {err}; leave that step out")
-    curves = {}
+    curves, angles = {}, {}
     print(
         f"{args.scene} ({base.simulation.joint_solver if args.joint_solver is None else args.joint_solver} hinge "
         f"projection, {base.water.drag_integration if args.drag_integration is None else args.drag_integration} "
         f"drag): open-loop wave a={args.amplitude}, f={args.frequency} Hz, lag={args.lag} rad; "
         f"control every {args.control_dt} s, {args.seconds} s"
+        + (f"; median (largest) over {args.phases} phases" if args.phases > 1 else "")
     )
     print(
         f"{'dt (s)':>10} {'substeps':>8} {'fitness':>10} {'final D (m)':>12} {'max |dD|/D(0) vs dt/4':>22} "
-        f"{'|dF|/F vs dt/4':>15}"
+        f"{'|dF|/F vs dt/4':>15} {'max |dtheta| (deg)':>19}"
     )
     rows = []
+    everyone = list(range(args.phases))
     for dt, sub, ev in evaluators:
-        res = ev.evaluate_open_loop(wave, record=[0])
-        curves[dt] = res.recording.distance[:, 0]
-        rows.append((dt, sub, res.fitness[0], res.final_distance[0]))
+        res = ev.evaluate_open_loop(wave, count=args.phases, record=everyone)
+        curves[dt] = res.recording.distance.astype(np.float64)  # [T, P]
+        angles[dt] = np.degrees(res.recording.hinge_q.astype(np.float64))  # [T, P, H]
+        rows.append((dt, sub, np.median(res.fitness), np.median(res.final_distance)))
     for dt, sub, fit, final in rows:
-        ref = next((curves[q] for q in curves if abs(q - dt / 4) < 1e-6 * dt), None)
-        dev = f"{np.max(np.abs(curves[dt] - ref)) / ref[0]:.4f}" if ref is not None else "-"
-        dfit = f"{abs(curves[dt].sum() - ref.sum()) / ref.sum():.4f}" if ref is not None else "-"
-        print(f"{dt:>10.6g} {sub:>8d} {fit:>10.3f} {final:>12.4f} {dev:>22} {dfit:>15}")
+        q = next((q for q in curves if abs(q - dt / 4) < 1e-6 * dt), None)
+        cells = ["-", "-", "-"]
+        if q is not None:
+            ref = curves[q]
+            per_phase = (
+                np.max(np.abs(curves[dt] - ref), axis=0) / ref[0],
+                np.abs(curves[dt].sum(axis=0) - ref.sum(axis=0)) / ref.sum(axis=0),
+                np.max(np.abs(angles[dt] - angles[q]), axis=(0, 2)),
+            )
+            cells = [_summary(v, args.phases) for v in per_phase]
+        print(f"{dt:>10.6g} {sub:>8d} {fit:>10.3f} {final:>12.4f} {cells[0]:>22} {cells[1]:>15} {cells[2]:>19}")
     if args.random_networks:
         _random_networks(args, batched)
     return 0
+
+
+def _summary(values: np.ndarray, phases: int) -> str:
+    """One cell: the value, or with several phases the median and, in parentheses, the largest."""
+    if phases == 1:
+        return f"{values[0]:.4f}"
+    return f"{np.median(values):.4f} ({np.max(values):.4f})"
 
 
 def _random_networks(args, evaluators) -> None:
