@@ -7,6 +7,8 @@ to it, so the forces of a step never depend on what an earlier step left there. 
 ends with its Kirchhoff and Munk terms (``added_mass.eval_added_mass_forces``, docs/design/added_mass.md). With
 implicit drag (``Water.drag_integration``) the water reads the step's start twist and the step's wrenches are then
 rewritten (``water.eval_implicit_drag``) so that the solver's velocity step is linearly implicit in the drag.
+With a zero-order hold (``Control.command_prev``) muscles and drive springs kick across a change of their values
+since the last step, and the step then stores the values it used.
 """
 
 from __future__ import annotations
