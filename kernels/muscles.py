@@ -120,10 +120,10 @@ def eval_muscle(
         kicks = 2
     tension = float(0.0)
     for k in range(kicks):
-        s = s_now
+        s = s_now  # a NaN command gives a NaN pull (the copy then fails), a NaN before gives none
         if k == 1:
             s = s_prev
-        if not wp.isnan(s):
+        if k == 0 or not wp.isnan(s):
             tension = tension + muscle_tension(
                 muscle_kind[tid],
                 length,
