@@ -101,7 +101,7 @@ class PhysicsStep:
     def parts(self, state_in: State, state_out: State, control: Control, dt: float) -> dict[str, list]:
         """The recorded launches of one step by part, in the order a step runs them: ``force_velocity``,
         ``water``, ``muscles``, ``hinge_torques``, ``force_terms``, ``implicit_drag`` (with implicit drag),
-        ``solver`` (for profiling; :meth:`record` runs them all)."""
+        ``solver``, ``hold`` (with a zero-order hold; for profiling; :meth:`record` runs them all)."""
         return self._parts(state_in, state_out, control, dt, record=True)
 
     def record(self, state_in: State, state_out: State, control: Control, dt: float) -> list:
@@ -150,7 +150,7 @@ class PhysicsStep:
             parts["water"] = [*(parts["water"] or []), kirchhoff]
         parts["muscles"] = (
             eval_muscles(self.muscles, state.body_q, self.body_qd_force, m.body_com, control.command, state.body_f,
-                         command_prev=control.command if control.command_prev is None else control.command_prev,
+                         command_prev=control.command_prev,
                          record=record)
             if self.muscles is not None
             else []
@@ -184,7 +184,7 @@ class PhysicsStep:
                 record_cmd=record,
             )
             if record:
-                parts["solver"] = [*parts["solver"], store]
+                parts["hold"] = [store]
         return parts
 
     def _hinge_torques(self, state, control, record):
