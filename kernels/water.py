@@ -14,6 +14,10 @@ import warp as wp
 
 from .buoyancy import corner_depths, odd_sign_first, pressure_on_triangle, submerged_pressure, wet_pieces
 from .water_implicit import assemble_jacobian, face_blocks, leading_moments
+from .water_planar import planar_blocks, planar_moments
+
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
@@ -26,6 +30,7 @@ def drag_force(
     c_lin: float,
     c_skin: float,
 ):
+
     """Force on one triangle moving with ``rel_vel`` relative to the water (all in one frame).
 
     Quadratic pressure drag ``-1/2 rho C_w s u_n^2 n`` on faces that lead into the flow (``u_n > 0``), an optional
@@ -395,6 +400,13 @@ def _water_kernel(exact: bool, jacobian: bool):
         tri_centroid: wp.array(dtype=wp.vec3),
         tri_normal: wp.array(dtype=wp.vec3),
         tri_area: wp.array(dtype=float),
+        plane_start: wp.array(dtype=wp.int32),
+        plane_end: wp.array(dtype=wp.int32),
+        plane_normal: wp.array(dtype=wp.vec3),
+        plane_t1: wp.array(dtype=wp.vec3),
+        plane_t2: wp.array(dtype=wp.vec3),
+        plane_corner: wp.array(dtype=wp.vec2, ndim=2),
+        plane_area: wp.array(dtype=float),
         up: wp.vec3,
         current: wp.vec3,
         surface_height: float,
@@ -439,7 +451,37 @@ def _water_kernel(exact: bool, jacobian: bool):
         jac_aa = wp.mat33(0.0)
         jac_al = wp.mat33(0.0)
         jac_ll = wp.mat33(0.0)
-        for t in range(body_tri_start[b], body_tri_start[b + 1]):
+        # the fast path (exact rule with its Jacobian, wholly wet, pressure drag alone): moments in each triangle's
+        # plane over one copy's triangles (kernels/water_planar.py), the wrench J xi / 2 after the loop
+        planar = False
+        if wp.static(exact and jacobian):
+            planar = depth[1] == 0.0 and c_lin == 0.0 and c_skin == 0.0
+        if planar:
+            for t in range(plane_start[b], plane_end[b]):
+                n = plane_normal[t]
+                t1 = plane_t1[t]
+                t2 = plane_t2[t]
+                cn = wp.cross(n, com)
+                dc = wp.vec2(wp.dot(cn, t1), wp.dot(cn, t2))
+                c0 = plane_corner[t, 0] - dc
+                c1 = plane_corner[t, 1] - dc
+                c2 = plane_corner[t, 2] - dc
+                u_n = wp.dot(n, vel)
+                om = wp.vec2(wp.dot(omega, t1), wp.dot(omega, t2))
+                u0 = u_n - wp.dot(om, c0)
+                u1 = u_n - wp.dot(om, c1)
+                u2 = u_n - wp.dot(om, c2)
+                if u0 > 0.0 or u1 > 0.0 or u2 > 0.0:
+                    m0, m1, m2 = planar_moments(c0, c1, c2, u0, u1, u2, plane_area[t], 2.0 * k_quad)
+                    b_aa, b_al, b_ll = planar_blocks(m0, m1, m2, t1, t2, n)
+                    jac_aa = jac_aa + b_aa
+                    jac_al = jac_al + b_al
+                    jac_ll = jac_ll + b_ll
+            # J = -[[aa, al], [al^T, ll]] and F = J xi / 2 (the drag is homogeneous of degree 2 in the twist)
+            w = -0.5 * wp.spatial_vector(
+                jac_aa * omega + jac_al * vel, wp.transpose(jac_al) * omega + jac_ll * vel
+            )
+        for t in range(body_tri_start[b], wp.where(planar, body_tri_start[b], body_tri_start[b + 1])):
             v0 = tri_vertex[t, 0] - com
             v1 = tri_vertex[t, 1] - com
             v2 = tri_vertex[t, 2] - com

@@ -61,6 +61,14 @@ class TriangleArrays:
             ``body_tri_start[b]`` to ``body_tri_start[b + 1] - 1``; the last entry is ``T``).
         tri_count: Triangles of all copies ``T``.
         tris_per_copy: Triangles of one copy.
+        plane_start: Each body's first triangle in the one-copy ``plane_*`` arrays, int32 [B].
+        plane_end: One past its last, int32 [B].
+        plane_normal: One copy's outward unit normals, body coordinates, vec3 [T1].
+        plane_t1: A unit vector in each triangle's plane, vec3 [T1].
+        plane_t2: ``n x t1``, vec3 [T1].
+        plane_corner: ``n x p`` of each corner ``p`` (body coordinates, m) in the basis ``(t1, t2)``, vec2 [T1, 3]:
+            the water's fast path (``kernels/water_planar.py``) reads one copy's triangles for every copy.
+        plane_area: One copy's triangle areas, float32 [T1], m^2.
     """
 
     tri_body: wp.array
@@ -74,6 +82,13 @@ class TriangleArrays:
     body_tri_start: wp.array
     tri_count: int
     tris_per_copy: int
+    plane_start: wp.array
+    plane_end: wp.array
+    plane_normal: wp.array
+    plane_t1: wp.array
+    plane_t2: wp.array
+    plane_corner: wp.array
+    plane_area: wp.array
 
     @property
     def body_count(self) -> int:
@@ -107,6 +122,13 @@ class TriangleArrays:
 
         counts = np.tile(np.array([s.count for s in surfaces], dtype=np.int64), copies)
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)  # bodies' triangles are contiguous
+        one = np.concatenate([[0], np.cumsum([s.count for s in surfaces])]).astype(np.int32)
+        normal, t1, t2, corner = _plane_frames(np.concatenate([s.normal for s in surfaces], axis=0),
+                                               np.concatenate([s.vertices for s in surfaces], axis=0))
+
+        def array(a, dtype):
+            return wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=dtype, device=device)
+
         return cls(
             tri_body=wp.array(body_all, dtype=wp.int32, device=device),
             tri_vertex=wp.array(tile([s.vertices for s in surfaces]), dtype=wp.vec3, device=device),
@@ -119,7 +141,28 @@ class TriangleArrays:
             body_tri_start=wp.array(start, dtype=wp.int32, device=device),
             tri_count=int(body_all.shape[0]),
             tris_per_copy=int(per_copy),
+            plane_start=wp.array(np.tile(one[:-1], copies), dtype=wp.int32, device=device),
+            plane_end=wp.array(np.tile(one[1:], copies), dtype=wp.int32, device=device),
+            plane_normal=array(normal, wp.vec3),
+            plane_t1=array(t1, wp.vec3),
+            plane_t2=array(t2, wp.vec3),
+            plane_corner=array(corner, wp.vec2),
+            plane_area=array(np.concatenate([s.area for s in surfaces]), wp.float32),
         )
+
+
+def _plane_frames(normal: np.ndarray, vertices: np.ndarray):
+    """Per triangle (float64): its unit normal, ``t1`` (the normal crossed with the axis least aligned with it,
+    normalised), ``t2 = n x t1`` and ``n x p`` of its corners in ``(t1, t2)`` coordinates [T, 3, 2]."""
+    n = normal.astype(np.float64)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    axis = np.eye(3)[np.argmin(np.abs(n), axis=1)]
+    t1 = np.cross(n, axis)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    c = np.cross(n[:, None, :], vertices.astype(np.float64))
+    corner = np.stack([np.einsum("tkj,tj->tk", c, t1), np.einsum("tkj,tj->tk", c, t2)], axis=-1)
+    return n, t1, t2, corner
 
 
 _PRESSURE_MODES = {"auto": 1, "triangles": 2}
@@ -186,6 +229,13 @@ def eval_water(
             tris.tri_centroid,
             tris.tri_normal,
             tris.tri_area,
+            tris.plane_start,
+            tris.plane_end,
+            tris.plane_normal,
+            tris.plane_t1,
+            tris.plane_t2,
+            tris.plane_corner,
+            tris.plane_area,
             up,
             wp.vec3(*[float(c) for c in water.current]),
             surface,
