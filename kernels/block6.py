@@ -92,6 +92,79 @@ def mul6_nt(A: wp.spatial_matrix, B: wp.spatial_matrix):
 
 
 @wp.func
+def gram6_t(A: wp.spatial_matrix):
+    """``A^T A``, symmetric as rounded (the lower triangle computed and mirrored); for a lower triangular ``A``
+    only its nonzero terms (``L^-T L^-1 = K^-1`` from :func:`lower_inverse6` of ``K``'s Cholesky factor)."""
+    C = wp.spatial_matrix()
+    for i in range(6):
+        for j in range(6):
+            if j <= i:
+                s = float(0.0)
+                for k in range(6):
+                    if k >= i:
+                        s = s + A[k, i] * A[k, j]
+                C[i, j] = s
+                C[j, i] = s
+    return C
+
+
+@wp.func
+def mul6_nt_lower(A: wp.spatial_matrix, L: wp.spatial_matrix):
+    """``A L^T`` for a lower triangular ``L``: :func:`mul6_nt` without the terms of ``L``'s zeros (the same
+    result: they add exact zeros)."""
+    C = wp.spatial_matrix()
+    for i in range(6):
+        for j in range(6):
+            s = float(0.0)
+            for k in range(6):
+                if k <= j:
+                    s = s + A[i, k] * L[j, k]
+            C[i, j] = s
+    return C
+
+
+@wp.func
+def mul6_nt_tril(A: wp.spatial_matrix, B: wp.spatial_matrix):
+    """The lower triangle of ``A B^T`` (the upper one zero): what a symmetric product needs for a Cholesky
+    factor, which reads the lower triangle alone."""
+    C = wp.spatial_matrix()
+    for i in range(6):
+        for j in range(6):
+            if j <= i:
+                s = float(0.0)
+                for k in range(6):
+                    s = s + A[i, k] * B[j, k]
+                C[i, j] = s
+    return C
+
+
+@wp.func
+def matvec6_lower(L: wp.spatial_matrix, x: wp.spatial_vector):
+    """``L x`` for a lower triangular ``L`` (its zeros' terms left out: the same result)."""
+    y = wp.spatial_vector()
+    for i in range(6):
+        s = float(0.0)
+        for k in range(6):
+            if k <= i:
+                s = s + L[i, k] * x[k]
+        y[i] = s
+    return y
+
+
+@wp.func
+def matvec6_t_lower(L: wp.spatial_matrix, x: wp.spatial_vector):
+    """``L^T x`` for a lower triangular ``L`` (its zeros' terms left out: the same result)."""
+    y = wp.spatial_vector()
+    for i in range(6):
+        s = float(0.0)
+        for k in range(6):
+            if k >= i:
+                s = s + L[k, i] * x[k]
+        y[i] = s
+    return y
+
+
+@wp.func
 def matvec6(A: wp.spatial_matrix, x: wp.spatial_vector):
     """``A x``."""
     y = wp.spatial_vector()

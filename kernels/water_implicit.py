@@ -15,8 +15,11 @@ explicit. Rationale and measurements: ``docs/design/water.md``, "Implicit drag".
 
 import warp as wp
 
-from .block6 import cho_solve6, cholesky6
+from .block6 import blocks6, cholesky6, from_blocks6, gram6_t, lower_inverse6, matvec6
 from .buoyancy import odd_sign_first
+
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
@@ -155,25 +158,15 @@ def eval_implicit_drag(
         for j in range(3):
             K[i, j] = K[i, j] + m_ang[i, j]
             K[i + 3, j + 3] = K[i + 3, j + 3] + m_lin[i, j]
-    L = cholesky6(K)
-    x = cho_solve6(L, rhs)
+    # K^-1 = L^-T L^-1 (one triangular inverse: no division in the products below)
+    K_inv = gram6_t(lower_inverse6(cholesky6(K)))
+    x = matvec6(K_inv, rhs)
     torque = wp.quat_rotate(rot, m_ang * wp.spatial_top(x) / dt + gyro)
     force = wp.quat_rotate(rot, m_lin * wp.spatial_bottom(x) / dt) - m * gravity
     body_f[b] = wp.spatial_vector(torque, force)
-    # the world-frame inverse: column j of R6 K^-1 R6^T is R6 K^-1 (row j of R6, as a column)
+    # the world-frame inverse R6 K^-1 R6^T by 3x3 blocks (the lower-left block the upper-right one transposed)
     R = wp.quat_to_matrix(rot)
-    W = wp.spatial_matrix()
-    for j in range(6):
-        e = wp.spatial_vector()
-        for i in range(3):
-            if j < 3:
-                e[i] = R[j, i]
-            else:
-                e[i + 3] = R[j - 3, i]
-        c = cho_solve6(L, e)
-        top = R * wp.spatial_top(c)
-        bottom = R * wp.spatial_bottom(c)
-        for i in range(3):
-            W[i, j] = top[i]
-            W[i + 3, j] = bottom[i]
-    body_inv_mass6[b] = W
+    Rt = wp.transpose(R)
+    K_aa, K_al, _K_la, K_ll = blocks6(K_inv)
+    W_al = R * K_al * Rt
+    body_inv_mass6[b] = from_blocks6(R * K_aa * Rt, W_al, wp.transpose(W_al), R * K_ll * Rt)
