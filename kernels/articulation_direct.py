@@ -17,8 +17,22 @@ wide: linear in the hinges, as Baraff 1996. The velocity update is the Gauss-Sei
 import warp as wp
 
 from .articulation import com_of, inv_inertia_world, store_projected_twist, turned
-from .block6 import blocks6, cholesky6, from_blocks6, lower_inverse6, matvec6, matvec6_t, mul6_nt
+from .block6 import (
+    cholesky6,
+    from_blocks6,
+    lower_inverse6,
+    matvec6,
+    matvec6_lower,
+    matvec6_t,
+    matvec6_t_lower,
+    mul6_nt,
+    mul6_nt_lower,
+    mul6_nt_tril,
+)
 from .joints import hinge_angle_of
+
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
 
 #: Angle-row kinds (``hinge_kind``): none; the lower or upper hard limit (compliance 0); the servo (compliance
 #: ``1 / (ke dt^2)``); a limit released this iteration (its multiplier summed over the step would pull: the row is
@@ -104,20 +118,41 @@ def spatial_inverse_mass(inv_inertia_w: wp.mat33, inv_mass_w: wp.mat33):
 
 
 @wp.func
-def unit_moves(W: wp.spatial_matrix, X: wp.mat33, s: float, N: wp.mat33):
-    """``W G^T`` for ``G = [[X, s 1], [N, 0]]`` (one body's rows of a hinge), by 3x3 blocks: the body's (angular,
-    linear) moves of a unit multiplier on each row."""
-    Waa, Wal, Wla, Wll = blocks6(W)
-    Xt = wp.transpose(X)
-    Nt = wp.transpose(N)
-    return from_blocks6(Waa * Xt + s * Wal, Waa * Nt, Wla * Xt + s * Wll, Wla * Nt)
+def unit_moves(W: wp.spatial_matrix, G: wp.spatial_matrix, s: float):
+    """``W G^T`` for ``G = [[X, s 1], [N, 0]]`` (one body's rows of a hinge; ``X`` and ``N`` read from ``G``'s
+    first three columns), element by element: the body's (angular, linear) moves of a unit multiplier on each
+    row."""
+    M = wp.spatial_matrix()
+    for i in range(6):
+        for j in range(3):
+            M[i, j] = (W[i, 0] * G[j, 0] + W[i, 1] * G[j, 1] + W[i, 2] * G[j, 2]) + s * W[i, j + 3]
+            M[i, j + 3] = W[i, 0] * G[j + 3, 0] + W[i, 1] * G[j + 3, 1] + W[i, 2] * G[j + 3, 2]
+    return M
 
 
 @wp.func
-def jac_times_moves(X: wp.mat33, s: float, N: wp.mat33, K: wp.spatial_matrix):
-    """``G K`` for ``G = [[X, s 1], [N, 0]]``, by 3x3 blocks: one shared body's part of a block of ``J W J^T``."""
-    K11, K12, K21, K22 = blocks6(K)
-    return from_blocks6(X * K11 + s * K21, X * K12 + s * K22, N * K11, N * K12)
+def add_jac_times_moves(A: wp.spatial_matrix, G: wp.spatial_matrix, s: float, K: wp.spatial_matrix, lower: bool):
+    """``A + G K`` for ``G = [[X, s 1], [N, 0]]`` (as :func:`unit_moves` reads it): one shared body's part of a
+    block of ``J W J^T``; with ``lower`` only the lower triangle (a diagonal block: symmetric, mirrored after)."""
+    B = A
+    for i in range(3):
+        for j in range(6):
+            if j <= i or not lower:
+                B[i, j] = B[i, j] + ((G[i, 0] * K[0, j] + G[i, 1] * K[1, j] + G[i, 2] * K[2, j]) + s * K[i + 3, j])
+            if j <= i + 3 or not lower:
+                B[i + 3, j] = B[i + 3, j] + (G[i + 3, 0] * K[0, j] + G[i + 3, 1] * K[1, j] + G[i + 3, 2] * K[2, j])
+    return B
+
+
+@wp.func
+def mirror_lower(A: wp.spatial_matrix):
+    """``A`` with its upper triangle set to its lower one's transpose."""
+    B = A
+    for i in range(6):
+        for j in range(6):
+            if j > i:
+                B[i, j] = A[j, i]
+    return B
 
 
 def _direct_solver(added_mass: bool, mass6: bool = False):
@@ -148,6 +183,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         bodies_per_copy: int,
         newton_iterations: int,
         newton_tolerance: float,
+        scratch_slots: int,
         dt: float,
         # outputs
         hinge_lambda: wp.array(dtype=float),
@@ -169,13 +205,18 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         body_qd: wp.array(dtype=wp.spatial_vector),
         body_qd_prev: wp.array(dtype=wp.spatial_vector),
         body_qd_last: wp.array(dtype=wp.spatial_vector),
+        body_iterate: wp.array(dtype=wp.transform),
     ):
         n = wp.tid()
         nh = hinges_per_copy
         h0 = n * nh
         b0 = n * bodies_per_copy
-        v0 = n * nh  # the copy's first block
-        m0 = n * nh * nh  # its block matrices, row-major
+        # the copy's scratch: its slot's first block, its block matrices (row-major) and its bodies' iterates (on the
+        # CPU a launch runs its threads one after another, so one slot serves them all and stays in cache)
+        slot = n % scratch_slots
+        v0 = slot * nh
+        m0 = slot * nh * nh
+        i0 = slot * bodies_per_copy - b0  # body b's iterate: body_iterate[b + i0]
 
         for k in range(bodies_per_copy):
             b = b0 + k
@@ -225,10 +266,12 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 Wp = spatial_inverse_mass(body_inv_inertia_w[bp], wp.diag(wp.vec3(body_inv_mass[bp])))
                 Wc = spatial_inverse_mass(body_inv_inertia_w[bc], wp.diag(wp.vec3(body_inv_mass[bc])))
             o = 2 * (v0 + h)
-            block_jac[o] = from_blocks6(Xp, -eye, Np, zero)
-            block_jac[o + 1] = from_blocks6(Xc, eye, Nc, zero)
-            block_move[o] = unit_moves(Wp, Xp, -1.0, Np)
-            block_move[o + 1] = unit_moves(Wc, Xc, 1.0, Nc)
+            Gp = from_blocks6(Xp, -eye, Np, zero)
+            Gc = from_blocks6(Xc, eye, Nc, zero)
+            block_jac[o] = Gp
+            block_jac[o + 1] = Gc
+            block_move[o] = unit_moves(Wp, Gp, -1.0)
+            block_move[o + 1] = unit_moves(Wc, Gc, 1.0)
         # J W J^T by blocks within the envelope (every angle row in; the factorization masks the ones out)
         for h in range(nh):
             jh = h0 + hinge_order[h]
@@ -248,13 +291,20 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                         if sg == 1:
                             bg = hinge_child[jg]
                         if bh == bg:
-                            X, _s, N, _z = blocks6(block_jac[oh + sh])
-                            A = A + jac_times_moves(X, sign, N, block_move[og + sg])
+                            A = add_jac_times_moves(A, block_jac[oh + sh], sign, block_move[og + sg], g == h)
+                if g == h:
+                    A = mirror_lower(A)
                 block_matrix[m0 + h * nh + g] = A
 
         for it in range(newton_iterations + 1):
-            # the residuals at the current iterate (the start turned and moved by the corrections so far); the
-            # largest, hinge-point gaps relative to 1 + their distance from the origin (float32 rounds them so)
+            # each body's iterate (the start turned and moved by the corrections so far: its centre of mass and
+            # rotation), once for its hinges and the final poses
+            for k in range(bodies_per_copy):
+                b = b0 + k
+                q = turned(wp.transform_get_rotation(body_q_prev[b]), wp.spatial_top(body_qd[b]) * dt + body_dphi[b])
+                body_iterate[b + i0] = wp.transform(com_of(body_q[b], body_com[b]) + body_dx[b], q)
+            # the residuals at the iterate; the largest, hinge-point gaps relative to 1 + their distance from the
+            # origin (float32 rounds them so)
             worst = float(0.0)
             for h in range(nh):
                 j = h0 + hinge_order[h]
@@ -262,14 +312,10 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 bc = hinge_child[j]
                 cp = body_com[bp]
                 cc = body_com[bc]
-                qp = turned(
-                    wp.transform_get_rotation(body_q_prev[bp]), wp.spatial_top(body_qd[bp]) * dt + body_dphi[bp]
-                )
-                qc = turned(
-                    wp.transform_get_rotation(body_q_prev[bc]), wp.spatial_top(body_qd[bc]) * dt + body_dphi[bc]
-                )
-                xp = com_of(body_q[bp], cp) + body_dx[bp]
-                xc = com_of(body_q[bc], cc) + body_dx[bc]
+                qp = wp.transform_get_rotation(body_iterate[bp + i0])
+                qc = wp.transform_get_rotation(body_iterate[bc + i0])
+                xp = wp.transform_get_translation(body_iterate[bp + i0])
+                xc = wp.transform_get_translation(body_iterate[bc + i0])
                 Pp = xp + wp.quat_rotate(qp, wp.transform_get_translation(hinge_X_p[j]) - cp)
                 Pc = xc + wp.quat_rotate(qc, wp.transform_get_translation(hinge_X_c[j]) - cc)
                 d = Pc - Pp
@@ -333,9 +379,13 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                                 elif mh == 2:  # the servo's compliance
                                     S[5, 5] = S[5, 5] + 1.0 / (hinge_servo_ke[jh] * dt * dt)
                             for k in range(wp.max(fh, block_first[g]), g):
-                                S = S - mul6_nt(block_factor[m0 + h * nh + k], block_factor[m0 + g * nh + k])
+                                if g < h:
+                                    S = S - mul6_nt(block_factor[m0 + h * nh + k], block_factor[m0 + g * nh + k])
+                                else:  # the diagonal block: its lower triangle, all the factor reads
+                                    F = block_factor[m0 + h * nh + k]
+                                    S = S - mul6_nt_tril(F, F)
                             if g < h:
-                                block_factor[m0 + h * nh + g] = mul6_nt(S, block_factor_inv[v0 + g])
+                                block_factor[m0 + h * nh + g] = mul6_nt_lower(S, block_factor_inv[v0 + g])
                             else:
                                 L = cholesky6(S)
                                 block_factor[m0 + h * nh + h] = L
@@ -348,10 +398,10 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                     y = block_rhs[v0 + h]
                     for g in range(block_first[h], h):
                         y = y - matvec6(block_factor[m0 + h * nh + g], block_sol[v0 + g])
-                    block_sol[v0 + h] = matvec6(block_factor_inv[v0 + h], y)
+                    block_sol[v0 + h] = matvec6_lower(block_factor_inv[v0 + h], y)
                 for hh in range(nh):
                     h = nh - 1 - hh
-                    x = matvec6_t(block_factor_inv[v0 + h], block_sol[v0 + h])
+                    x = matvec6_t_lower(block_factor_inv[v0 + h], block_sol[v0 + h])
                     block_sol[v0 + h] = x
                     for g in range(block_first[h], h):
                         block_sol[v0 + g] = block_sol[v0 + g] - matvec6_t(block_factor[m0 + h * nh + g], x)
@@ -412,13 +462,13 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 body_dx[bc] = body_dx[bc] + wp.spatial_bottom(mc)
                 body_dphi[bc] = body_dphi[bc] + wp.spatial_top(mc)
 
-        # the poses and the XPBD velocity update, as the Gauss-Seidel projection's
+        # the poses (the last iterate, whose residuals ended the iterations) and the XPBD velocity update, as the
+        # Gauss-Seidel projection's
         for k in range(bodies_per_copy):
             b = b0 + k
-            com = body_com[b]
-            q = turned(wp.transform_get_rotation(body_q_prev[b]), wp.spatial_top(body_qd[b]) * dt + body_dphi[b])
-            xb = com_of(body_q[b], com) + body_dx[b]
-            body_q[b] = wp.transform(xb - wp.quat_rotate(q, com), q)
+            xb = wp.transform_get_translation(body_iterate[b + i0])
+            q = wp.transform_get_rotation(body_iterate[b + i0])
+            body_q[b] = wp.transform(xb - wp.quat_rotate(q, body_com[b]), q)
             store_projected_twist(b, dt, body_dx, body_dphi, body_qd_start, body_qd, body_qd_prev, body_qd_last)
 
     key = "solve_hinges_direct" + ("_mass6" if mass6 else ("_added_mass" if added_mass else ""))

@@ -44,7 +44,7 @@ import warp as wp
 
 wp.config.quiet = True
 
-from warp_animats.physics.backend import Replay  # noqa: E402
+from warp_animats.physics.backend import HostCall, Replay  # noqa: E402
 from warp_animats.rollout import Evaluator  # noqa: E402
 from warp_animats.scene import load_scene  # noqa: E402
 
@@ -149,7 +149,8 @@ def time_parts(ev: Evaluator, steps: int) -> Parts:
 
     The physics parts are the recorded launches of the very step every rollout runs
     (``PhysicsStep.parts``), replayed (``physics.backend.Replay``, as the rollouts replay them) on the same input
-    state every call, so each call does the same work.
+    state every call, so each call does the same work. The implicit drag rewrites the step's wrenches in place, so
+    the integrator's calls first put back the wrenches it started from (a copy of 24 bytes a body, counted in it).
     """
     w, d = ev.world, ev.device
     sim = ev.scene.simulation
@@ -162,11 +163,14 @@ def time_parts(ev: Evaluator, steps: int) -> Parts:
     def recorded(launches):
         return Replay(launches).run
 
+    forces = wp.clone(w.state.body_f)
+    restore = [HostCall(wp.copy, w.state.body_f, forces)] if parts.get("implicit_drag") else []
+
     return Parts(
         water=_seconds_per_call(replay("water"), steps, d),
         muscles=_seconds_per_call(replay("muscles", "hinge_torques"), steps, d),
         network=_seconds_per_call(recorded(ev.sense_and_act(record=True)), control_calls, d) / sim.substeps,
-        integrator=_seconds_per_call(replay("implicit_drag", "solver"), steps, d),
+        integrator=_seconds_per_call(Replay(restore + parts.get("implicit_drag", []) + parts["solver"]).run, steps, d),
         other=_seconds_per_call(replay("force_velocity", "force_terms"), steps, d)
         + _seconds_per_call(recorded(ev.track(record=True)), control_calls, d) / sim.substeps,
     )

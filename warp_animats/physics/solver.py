@@ -98,7 +98,10 @@ class Solver:
             self._block_first = wp.array(first, dtype=wp.int32, device=d)
             self._hinge_kind = wp.zeros(nh, dtype=wp.int32, device=d)
             self._hinge_factored = wp.zeros(nh, dtype=wp.int32, device=d)
-            blocks = model.copies * max(nhc, 1)
+            # per-copy scratch, one slot per copy; on the CPU a launch runs its threads (copies) one after another,
+            # so one slot serves them all and stays in cache (docs/design/throughput.md, "0.6.0")
+            self._scratch_slots = 1 if wp.get_device(d).is_cpu else model.copies
+            blocks = self._scratch_slots * max(nhc, 1)
             self._block_jac = wp.zeros(2 * blocks, dtype=wp.spatial_matrix, device=d)
             self._block_move = wp.zeros(2 * blocks, dtype=wp.spatial_matrix, device=d)
             self._block_matrix = wp.zeros(blocks * max(nhc, 1), dtype=wp.spatial_matrix, device=d)
@@ -106,6 +109,8 @@ class Solver:
             self._block_factor_inv = wp.zeros(blocks, dtype=wp.spatial_matrix, device=d)
             self._block_rhs = wp.zeros(blocks, dtype=wp.spatial_vector, device=d)
             self._block_sol = wp.zeros(blocks, dtype=wp.spatial_vector, device=d)
+            # each body's iterate (centre of mass, rotation), by slot
+            self._iterate = wp.zeros(self._scratch_slots * model.bodies_per_copy, dtype=wp.transform, device=d)
 
     def step(self, state_in: State, state_out: State, control: Control, dt: float) -> None:
         """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the wrenches in ``state_in.body_f``."""
@@ -177,10 +182,11 @@ class Solver:
                 kernel, mass6 = direct_kernels.solve_hinges_direct_mass6, self.inverse_mass6
             inputs.insert(6, mass6)
             c = self.config
-            inputs += [self._hinge_order, self._block_first, *sizes, c.newton_iterations, float(c.newton_tolerance)]
+            inputs += [self._hinge_order, self._block_first, *sizes, c.newton_iterations, float(c.newton_tolerance),
+                       self._scratch_slots]
             scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_move, self._block_matrix,
                        self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
-            outputs = [self._lambda, self._limit_lambda, *scratch, *outputs]
+            outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate]
         else:
             kernel = articulation_kernels.solve_hinges_added_mass if added else articulation_kernels.solve_hinges
             inputs += [*sizes, self.config.iterations]
