@@ -11,6 +11,9 @@ Used only with added mass on, so the default path keeps its kernels and its bits
 
 import warp as wp
 
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.kernel
 def integrate_bodies_added_mass(

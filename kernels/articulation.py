@@ -15,6 +15,9 @@ import warp as wp
 
 from .joints import hinge_angle_of
 
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def com_of(X: wp.transform, com: wp.vec3):

@@ -6,6 +6,9 @@ w_j0..w_j(O-1) | theta_j]`` of length ``C = I + H + O + 1``; after the H chromos
 
 import warp as wp
 
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
+
 INPUT_EYE_ANGLE = wp.constant(0)
 INPUT_EYE_INTENSITY = wp.constant(1)
 INPUT_HINGE = wp.constant(2)

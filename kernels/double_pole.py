@@ -9,6 +9,9 @@ per step). An episode stops at the first state beyond 2.4 m or 36 degrees (NaN c
 
 import warp as wp
 
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
+
 vec6d = wp.types.vector(length=6, dtype=wp.float64)
 vec7d = wp.types.vector(length=7, dtype=wp.float64)
 

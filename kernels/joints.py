@@ -4,6 +4,9 @@ order (no atomics: a fixed order on any device)."""
 
 import warp as wp
 
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def hinge_angle_of(q_parent: wp.quat, q_child: wp.quat, frame_p: wp.quat, frame_c: wp.quat, axis: wp.vec3):

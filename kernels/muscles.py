@@ -14,6 +14,9 @@ changed since ``command_prev`` the pull is the mean of the tensions under both (
 
 import warp as wp
 
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
+
 MUSCLE_SPRING = wp.constant(0)
 MUSCLE_VISCOELASTIC = wp.constant(1)
 

@@ -2,6 +2,9 @@
 
 import warp as wp
 
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.kernel
 def eval_eyes(
