@@ -69,6 +69,59 @@ def test_the_6x6_helpers_agree_with_numpy():
     np.testing.assert_allclose(mvt, (Bf.transpose(0, 2, 1) @ xf[..., None])[..., 0], atol=tol * 10)
 
 
+@wp.kernel
+def _apply_triangular(
+    K: wp.array(dtype=wp.spatial_matrix),
+    B: wp.array(dtype=wp.spatial_matrix),
+    x: wp.array(dtype=wp.spatial_vector),
+    # outputs
+    k_inv: wp.array(dtype=wp.spatial_matrix),
+    nt_lower: wp.array(dtype=wp.spatial_matrix),
+    nt_full: wp.array(dtype=wp.spatial_matrix),
+    tril: wp.array(dtype=wp.spatial_matrix),
+    mv: wp.array(dtype=wp.spatial_vector),
+    mv_full: wp.array(dtype=wp.spatial_vector),
+    mvt: wp.array(dtype=wp.spatial_vector),
+    mvt_full: wp.array(dtype=wp.spatial_vector),
+):
+    i = wp.tid()
+    L_inv = block6.lower_inverse6(block6.cholesky6(K[i]))
+    k_inv[i] = block6.gram6_t(L_inv)
+    nt_lower[i] = block6.mul6_nt_lower(B[i], L_inv)
+    nt_full[i] = block6.mul6_nt(B[i], L_inv)
+    tril[i] = block6.mul6_nt_tril(B[i], K[i])
+    mv[i] = block6.matvec6_lower(L_inv, x[i])
+    mv_full[i] = block6.matvec6(L_inv, x[i])
+    mvt[i] = block6.matvec6_t_lower(L_inv, x[i])
+    mvt_full[i] = block6.matvec6_t(L_inv, x[i])
+
+
+def test_the_triangular_helpers_are_the_full_ones_without_the_zeros_terms():
+    """``gram6_t`` of ``L^-1`` is ``K^-1`` (symmetric as rounded); the products that skip a lower triangular
+    factor's zeros give the full products bit for bit; ``mul6_nt_tril`` is the lower triangle of ``mul6_nt``."""
+    rng = np.random.default_rng(1)
+    n = 64
+    a = rng.normal(size=(n, 6, 6))
+    K = a @ a.transpose(0, 2, 1) + 0.5 * np.eye(6)
+    B = rng.normal(size=(n, 6, 6))
+    x = rng.normal(size=(n, 6))
+    arrays = [wp.array(v.astype(np.float32), dtype=t) for v, t in
+              ((K, wp.spatial_matrix), (B, wp.spatial_matrix), (x, wp.spatial_vector))]
+    outs = [wp.zeros(n, dtype=wp.spatial_matrix) for _ in range(4)]
+    outs += [wp.zeros(n, dtype=wp.spatial_vector) for _ in range(4)]
+    wp.launch(_apply_triangular, dim=n, inputs=arrays, outputs=outs, device="cpu")
+    k_inv, nt_lower, nt_full, tril, mv, mv_full, mvt, mvt_full = (o.numpy().astype(np.float64) for o in outs)
+    Kf, Bf = (v.astype(np.float32).astype(np.float64) for v in (K, B))
+    ref = np.linalg.inv(Kf)
+    np.testing.assert_allclose(k_inv, ref, atol=1e-3 * np.abs(ref).max())  # K^-1 amplifies rounding by cond(K)
+    assert np.array_equal(k_inv, k_inv.transpose(0, 2, 1))
+    assert np.array_equal(nt_lower, nt_full)
+    assert np.array_equal(mv, mv_full) and np.array_equal(mvt, mvt_full)
+    full = Bf @ Kf.transpose(0, 2, 1)
+    np.testing.assert_allclose(np.tril(tril), np.tril(full), atol=1e-4 * np.abs(full).max())
+    assert np.all(np.triu(tril, 1) == 0.0)
+
+
 def test_replay_gives_warps_own_replay_bit_for_bit():
     """Ten physics steps of the muscle fish (water with its Jacobian, implicit drag, muscles, the direct solve),
     replayed once through ``Launch.launch()`` and once through ``Replay`` from the same start."""
