@@ -402,6 +402,7 @@ def _water_kernel(exact: bool, jacobian: bool):
         tri_area: wp.array(dtype=float),
         plane_start: wp.array(dtype=wp.int32),
         plane_end: wp.array(dtype=wp.int32),
+        plane_tri_start: wp.array(dtype=wp.int32),
         plane_normal: wp.array(dtype=wp.vec3),
         plane_t1: wp.array(dtype=wp.vec3),
         plane_t2: wp.array(dtype=wp.vec3),
@@ -457,22 +458,30 @@ def _water_kernel(exact: bool, jacobian: bool):
         if wp.static(exact and jacobian):
             planar = depth[1] == 0.0 and c_lin == 0.0 and c_skin == 0.0
         if planar:
-            for t in range(plane_start[b], plane_end[b]):
-                n = plane_normal[t]
-                t1 = plane_t1[t]
-                t2 = plane_t2[t]
+            for p in range(plane_start[b], plane_end[b]):
+                n = plane_normal[p]
+                t1 = plane_t1[p]
+                t2 = plane_t2[p]
                 cn = wp.cross(n, com)
                 dc = wp.vec2(wp.dot(cn, t1), wp.dot(cn, t2))
-                c0 = plane_corner[t, 0] - dc
-                c1 = plane_corner[t, 1] - dc
-                c2 = plane_corner[t, 2] - dc
                 u_n = wp.dot(n, vel)
                 om = wp.vec2(wp.dot(omega, t1), wp.dot(omega, t2))
-                u0 = u_n - wp.dot(om, c0)
-                u1 = u_n - wp.dot(om, c1)
-                u2 = u_n - wp.dot(om, c2)
-                if u0 > 0.0 or u1 > 0.0 or u2 > 0.0:
-                    m0, m1, m2 = planar_moments(c0, c1, c2, u0, u1, u2, plane_area[t], 2.0 * k_quad)
+                m0 = float(0.0)
+                m1 = wp.vec2(0.0)
+                m2 = wp.vec3(0.0)
+                for t in range(plane_tri_start[p], plane_tri_start[p + 1]):
+                    c0 = plane_corner[t, 0] - dc
+                    c1 = plane_corner[t, 1] - dc
+                    c2 = plane_corner[t, 2] - dc
+                    u0 = u_n - wp.dot(om, c0)
+                    u1 = u_n - wp.dot(om, c1)
+                    u2 = u_n - wp.dot(om, c2)
+                    if u0 > 0.0 or u1 > 0.0 or u2 > 0.0:
+                        t0, tv, tm = planar_moments(c0, c1, c2, u0, u1, u2, plane_area[t], 2.0 * k_quad)
+                        m0 = m0 + t0
+                        m1 = m1 + tv
+                        m2 = m2 + tm
+                if m0 != 0.0:  # the plane's moments lifted once (a trailing plane adds nothing)
                     b_aa, b_al, b_ll = planar_blocks(m0, m1, m2, t1, t2, n)
                     jac_aa = jac_aa + b_aa
                     jac_al = jac_al + b_al

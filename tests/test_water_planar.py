@@ -89,3 +89,15 @@ def test_with_every_water_term_the_kernel_with_the_jacobian_gives_the_exact_rule
     with_jac, _ = evaluate(water, tris, q, qd, com, jacobian=True)
     without, _ = evaluate(water, tris, q, qd, com, jacobian=False)
     np.testing.assert_allclose(with_jac, without, rtol=0.0, atol=2e-6 * np.abs(without).max())
+
+
+def test_coplanar_triangles_share_one_plane():
+    """A box face's two triangles are one plane (its moments lifted once); an icosphere's triangles are one each."""
+    tris = TriangleArrays.build([mesh.surface(PLATE), mesh.surface(ELLIPSOID)], copies=2, device="cpu")
+    start, end, first = (a.numpy() for a in (tris.plane_start, tris.plane_end, tris.plane_tri_start))
+    np.testing.assert_array_equal(start, [0, 6, 0, 6])  # both copies read the one copy's planes
+    np.testing.assert_array_equal(end, [6, 86, 6, 86])
+    np.testing.assert_array_equal(np.diff(first), [2] * 6 + [1] * 80)
+    normal = tris.plane_normal.numpy()[:6]
+    np.testing.assert_allclose(np.abs(normal).sum(axis=1), 1.0, atol=1e-7)  # the box's six axis normals
+    assert len({tuple(np.round(n).astype(int)) for n in normal}) == 6

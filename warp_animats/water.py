@@ -61,14 +61,17 @@ class TriangleArrays:
             ``body_tri_start[b]`` to ``body_tri_start[b + 1] - 1``; the last entry is ``T``).
         tri_count: Triangles of all copies ``T``.
         tris_per_copy: Triangles of one copy.
-        plane_start: Each body's first triangle in the one-copy ``plane_*`` arrays, int32 [B].
+        plane_start: Each body's first plane in the one-copy ``plane_*`` arrays, int32 [B] (a plane: the body's
+            triangles that share one, with their normal; the water's fast path, ``kernels/water_planar.py``, reads
+            one copy's planes for every copy and lifts each plane's moments once).
         plane_end: One past its last, int32 [B].
-        plane_normal: One copy's outward unit normals, body coordinates, vec3 [T1].
-        plane_t1: A unit vector in each triangle's plane, vec3 [T1].
-        plane_t2: ``n x t1``, vec3 [T1].
-        plane_corner: ``n x p`` of each corner ``p`` (body coordinates, m) in the basis ``(t1, t2)``, vec2 [T1, 3]:
-            the water's fast path (``kernels/water_planar.py``) reads one copy's triangles for every copy.
-        plane_area: One copy's triangle areas, float32 [T1], m^2.
+        plane_tri_start: Each plane's first triangle in ``plane_corner`` and ``plane_area``, int32 [P1 + 1].
+        plane_normal: Each plane's outward unit normal, body coordinates, vec3 [P1].
+        plane_t1: A unit vector in the plane, vec3 [P1].
+        plane_t2: ``n x t1``, vec3 [P1].
+        plane_corner: ``n x p`` of each corner ``p`` (body coordinates, m) in its plane's basis ``(t1, t2)``, the
+            triangles by plane, vec2 [T1, 3].
+        plane_area: Their areas, float32 [T1], m^2.
     """
 
     tri_body: wp.array
@@ -84,6 +87,7 @@ class TriangleArrays:
     tris_per_copy: int
     plane_start: wp.array
     plane_end: wp.array
+    plane_tri_start: wp.array
     plane_normal: wp.array
     plane_t1: wp.array
     plane_t2: wp.array
@@ -122,10 +126,7 @@ class TriangleArrays:
 
         counts = np.tile(np.array([s.count for s in surfaces], dtype=np.int64), copies)
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)  # bodies' triangles are contiguous
-        one = np.concatenate([[0], np.cumsum([s.count for s in surfaces])]).astype(np.int32)
-        normal, t1, t2, corner = _plane_frames(np.concatenate([s.normal for s in surfaces], axis=0),
-                                               np.concatenate([s.vertices for s in surfaces], axis=0))
-
+        planes = _planes(surfaces)
         def array(a, dtype):
             return wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=dtype, device=device)
 
@@ -141,28 +142,51 @@ class TriangleArrays:
             body_tri_start=wp.array(start, dtype=wp.int32, device=device),
             tri_count=int(body_all.shape[0]),
             tris_per_copy=int(per_copy),
-            plane_start=wp.array(np.tile(one[:-1], copies), dtype=wp.int32, device=device),
-            plane_end=wp.array(np.tile(one[1:], copies), dtype=wp.int32, device=device),
-            plane_normal=array(normal, wp.vec3),
-            plane_t1=array(t1, wp.vec3),
-            plane_t2=array(t2, wp.vec3),
-            plane_corner=array(corner, wp.vec2),
-            plane_area=array(np.concatenate([s.area for s in surfaces]), wp.float32),
+            plane_start=wp.array(np.tile(planes["start"], copies), dtype=wp.int32, device=device),
+            plane_end=wp.array(np.tile(planes["end"], copies), dtype=wp.int32, device=device),
+            plane_tri_start=wp.array(planes["tri_start"], dtype=wp.int32, device=device),
+            plane_normal=array(planes["normal"], wp.vec3),
+            plane_t1=array(planes["t1"], wp.vec3),
+            plane_t2=array(planes["t2"], wp.vec3),
+            plane_corner=array(planes["corner"], wp.vec2),
+            plane_area=array(planes["area"], wp.float32),
         )
 
 
-def _plane_frames(normal: np.ndarray, vertices: np.ndarray):
-    """Per triangle (float64): its unit normal, ``t1`` (the normal crossed with the axis least aligned with it,
-    normalised), ``t2 = n x t1`` and ``n x p`` of its corners in ``(t1, t2)`` coordinates [T, 3, 2]."""
-    n = normal.astype(np.float64)
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    axis = np.eye(3)[np.argmin(np.abs(n), axis=1)]
-    t1 = np.cross(n, axis)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(n, t1)
-    c = np.cross(n[:, None, :], vertices.astype(np.float64))
-    corner = np.stack([np.einsum("tkj,tj->tk", c, t1), np.einsum("tkj,tj->tk", c, t2)], axis=-1)
-    return n, t1, t2, corner
+def _planes(surfaces: list[TriangleSurface]) -> dict:
+    """One copy's triangles grouped by plane per body (float64, then stored as float32): triangles whose unit
+    normals and offsets ``n . p`` agree to 1e-9 (of the body's size) share a plane, its first triangle's normal and
+    its basis ``t1`` (the normal crossed with the axis least aligned with it), ``t2 = n x t1``; each corner as
+    ``n x p`` in that basis. Coplanar triangles that are not neighbours may share one too: their moments add."""
+    out = {k: [] for k in ("start", "end", "tri_start", "normal", "t1", "t2", "corner", "area")}
+    out["tri_start"].append(0)
+    for surf in surfaces:
+        v = surf.vertices.astype(np.float64)
+        n_all = surf.normal.astype(np.float64)
+        n_all = n_all / np.linalg.norm(n_all, axis=1, keepdims=True)
+        offset = np.einsum("tj,tj->t", n_all, v[:, 0])
+        grid = 1e-9 * max(1e-3, float(np.abs(v).max()))
+        groups: dict = {}
+        for t in range(surf.count):
+            key = (*np.round(n_all[t] / 1e-9).astype(np.int64).tolist(), round(float(offset[t]) / grid))
+            groups.setdefault(key, []).append(t)
+        out["start"].append(len(out["normal"]))
+        for members in groups.values():
+            n = n_all[members[0]]
+            t1 = np.cross(n, np.eye(3)[np.argmin(np.abs(n))])
+            t1 /= np.linalg.norm(t1)
+            t2 = np.cross(n, t1)
+            for t in members:
+                c = np.cross(n, v[t])
+                out["corner"].append(np.stack([c @ t1, c @ t2], axis=-1))
+                out["area"].append(surf.area[t])
+            out["normal"].append(n)
+            out["t1"].append(t1)
+            out["t2"].append(t2)
+            out["tri_start"].append(len(out["area"]))
+        out["end"].append(len(out["normal"]))
+    index = ("start", "end", "tri_start")
+    return {k: np.asarray(x, dtype=np.int32 if k in index else np.float64) for k, x in out.items()}
 
 
 _PRESSURE_MODES = {"auto": 1, "triangles": 2}
@@ -231,6 +255,7 @@ def eval_water(
             tris.tri_area,
             tris.plane_start,
             tris.plane_end,
+            tris.plane_tri_start,
             tris.plane_normal,
             tris.plane_t1,
             tris.plane_t2,
