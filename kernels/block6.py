@@ -92,19 +92,48 @@ def mul6_nt(A: wp.spatial_matrix, B: wp.spatial_matrix):
 
 
 @wp.func
-def gram6_t(A: wp.spatial_matrix):
-    """``A^T A``, symmetric as rounded (the lower triangle computed and mirrored); for a lower triangular ``A``
-    only its nonzero terms (``L^-T L^-1 = K^-1`` from :func:`lower_inverse6` of ``K``'s Cholesky factor)."""
+def spd_inverse6(K: wp.spatial_matrix):
+    """The inverse of a symmetric positive definite 6x6 ``K`` (its lower triangle read; a pivot clamped at 1e-30),
+    symmetric as rounded, from ``K = L D L^T`` (``L`` unit lower): ``K^-1 = X^T D^-1 X`` with ``X = L^-1``. No
+    square roots and one division a column: a shorter chain of dependent operations than a Cholesky factor and its
+    inverse (each column's square root and divisions wait on the last column's)."""
+    L = wp.spatial_matrix()  # below the diagonal: L; on it: 1 / D
+    E = wp.spatial_matrix()  # E[i, k] = L[i, k] D[k]
+    for j in range(6):
+        d = K[j, j]
+        for k in range(6):
+            if k < j:
+                d = d - L[j, k] * E[j, k]
+        r = 1.0 / wp.max(d, 1.0e-30)
+        L[j, j] = r
+        for i in range(6):
+            if i > j:
+                e = K[i, j]
+                for k in range(6):
+                    if k < j:
+                        e = e - L[i, k] * E[j, k]
+                E[i, j] = e
+                L[i, j] = e * r
+    X = wp.spatial_matrix()  # L^-1, unit lower
+    for j in range(6):
+        X[j, j] = 1.0
+        for i in range(6):
+            if i > j:
+                x = -L[i, j]
+                for k in range(6):
+                    if k > j and k < i:
+                        x = x - L[i, k] * X[k, j]
+                X[i, j] = x
     C = wp.spatial_matrix()
     for i in range(6):
         for j in range(6):
             if j <= i:
-                s = float(0.0)
+                c = float(0.0)
                 for k in range(6):
                     if k >= i:
-                        s = s + A[k, i] * A[k, j]
-                C[i, j] = s
-                C[j, i] = s
+                        c = c + X[k, i] * (L[k, k] * X[k, j])
+                C[i, j] = c
+                C[j, i] = c
     return C
 
 

@@ -15,7 +15,7 @@ explicit. Rationale and measurements: ``docs/design/water.md``, "Implicit drag".
 
 import warp as wp
 
-from .block6 import blocks6, cholesky6, from_blocks6, gram6_t, lower_inverse6, matvec6
+from .block6 import blocks6, from_blocks6, matvec6, spd_inverse6
 from .buoyancy import odd_sign_first
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
@@ -158,8 +158,7 @@ def eval_implicit_drag(
         for j in range(3):
             K[i, j] = K[i, j] + m_ang[i, j]
             K[i + 3, j + 3] = K[i + 3, j + 3] + m_lin[i, j]
-    # K^-1 = L^-T L^-1 (one triangular inverse: no division in the products below)
-    K_inv = gram6_t(lower_inverse6(cholesky6(K)))
+    K_inv = spd_inverse6(K)
     x = matvec6(K_inv, rhs)
     torque = wp.quat_rotate(rot, m_ang * wp.spatial_top(x) / dt + gyro)
     force = wp.quat_rotate(rot, m_lin * wp.spatial_bottom(x) / dt) - m * gravity

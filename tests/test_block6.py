@@ -86,7 +86,7 @@ def _apply_triangular(
 ):
     i = wp.tid()
     L_inv = block6.lower_inverse6(block6.cholesky6(K[i]))
-    k_inv[i] = block6.gram6_t(L_inv)
+    k_inv[i] = block6.spd_inverse6(K[i])
     nt_lower[i] = block6.mul6_nt_lower(B[i], L_inv)
     nt_full[i] = block6.mul6_nt(B[i], L_inv)
     tril[i] = block6.mul6_nt_tril(B[i], K[i])
@@ -97,8 +97,8 @@ def _apply_triangular(
 
 
 def test_the_triangular_helpers_are_the_full_ones_without_the_zeros_terms():
-    """``gram6_t`` of ``L^-1`` is ``K^-1`` (symmetric as rounded); the products that skip a lower triangular
-    factor's zeros give the full products bit for bit; ``mul6_nt_tril`` is the lower triangle of ``mul6_nt``."""
+    """``spd_inverse6`` is ``K^-1`` (symmetric as rounded); the products that skip a lower triangular factor's
+    zeros give the full products bit for bit; ``mul6_nt_tril`` is the lower triangle of ``mul6_nt``."""
     rng = np.random.default_rng(1)
     n = 64
     a = rng.normal(size=(n, 6, 6))
