@@ -94,8 +94,9 @@ def _strip_seconds(rows):
 
 @pytest.mark.slow
 def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
-    # with random start headings: a resume must draw the same starts as the uninterrupted run
-    gens = ["--generations", "4", "--no-usd", "--quiet", "--heading-jitter", "30", *SMALL]
+    # with random start headings: a resume must draw the same starts as the uninterrupted run; 8 generations of 2-s
+    # episodes (~0.1 s each since 0.6.0), so that the kill after the second checkpoint lands before the last one
+    gens = ["--generations", "8", "--no-usd", "--quiet", "--heading-jitter", "30", *SMALL, "--episode-seconds", "2"]
     full = tmp_path / "full"
     assert run_script(*gens, "--out", str(full)).returncode == 0
     killed = tmp_path / "killed"
@@ -115,7 +116,7 @@ def test_resume_after_sigkill_matches_an_uninterrupted_run(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     done = len(read_log(killed))
-    assert 2 <= done < 4, f"killed too late ({done} generations done)"
+    assert 2 <= done < 8, f"killed too late ({done} generations done)"
     res = run_script("--resume", str(killed), "--quiet")
     assert res.returncode == 0, res.stderr
     assert _strip_seconds(read_log(killed)) == _strip_seconds(read_log(full))

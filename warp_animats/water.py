@@ -185,8 +185,12 @@ def _planes(surfaces: list[TriangleSurface]) -> dict:
             out["t2"].append(t2)
             out["tri_start"].append(len(out["area"]))
         out["end"].append(len(out["normal"]))
+    shapes = {"normal": (-1, 3), "t1": (-1, 3), "t2": (-1, 3), "corner": (-1, 3, 2)}  # also when empty
     index = ("start", "end", "tri_start")
-    return {k: np.asarray(x, dtype=np.int32 if k in index else np.float64) for k, x in out.items()}
+    return {
+        k: np.asarray(x, dtype=np.int32 if k in index else np.float64).reshape(shapes.get(k, (-1,)))
+        for k, x in out.items()
+    }
 
 
 _PRESSURE_MODES = {"auto": 1, "triangles": 2}
