@@ -5,9 +5,10 @@ wrenches summed in triangle order (no atomics, so the result does not depend on 
 or on CUDA). The per-triangle rules:
 ``triangle_wrench_centroid`` samples the drag at the centroid (the paper's rule); ``triangle_wrench_exact``
 integrates the same law exactly over the triangle's wet, leading part (closed forms, docs/design/water.md).
-Everything is evaluated in the body frame relative to the centre of mass and rotated to world once per body. The
-wrench written to ``body_f`` is (torque about the centre of mass, force), world frame: the convention of the
-maximal-coordinate integrators, see ``warp_animats.physics``.
+With the Jacobian, a wholly wet body with the pressure drag alone takes ``water_planar``'s fast path (the same
+wrench to rounding). Everything is evaluated in the body frame relative to the centre of mass and rotated to world
+once per body. The wrench written to ``body_f`` is (torque about the centre of mass, force), world frame: the
+convention of the maximal-coordinate integrators, see ``warp_animats.physics``.
 """
 
 import warp as wp
@@ -30,7 +31,6 @@ def drag_force(
     c_lin: float,
     c_skin: float,
 ):
-
     """Force on one triangle moving with ``rel_vel`` relative to the water (all in one frame).
 
     Quadratic pressure drag ``-1/2 rho C_w s u_n^2 n`` on faces that lead into the flow (``u_n > 0``), an optional
@@ -452,8 +452,8 @@ def _water_kernel(exact: bool, jacobian: bool):
         jac_aa = wp.mat33(0.0)
         jac_al = wp.mat33(0.0)
         jac_ll = wp.mat33(0.0)
-        # the fast path (exact rule with its Jacobian, wholly wet, pressure drag alone): moments in each triangle's
-        # plane over one copy's triangles (kernels/water_planar.py), the wrench J xi / 2 after the loop
+        # the fast path (exact rule with its Jacobian, wholly wet, pressure drag alone): moments in each plane of the
+        # body's surface, read from one copy's planes (kernels/water_planar.py), and the wrench J xi / 2
         planar = False
         if wp.static(exact and jacobian):
             planar = depth[1] == 0.0 and c_lin == 0.0 and c_skin == 0.0

@@ -127,6 +127,7 @@ class TriangleArrays:
         counts = np.tile(np.array([s.count for s in surfaces], dtype=np.int64), copies)
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)  # bodies' triangles are contiguous
         planes = _planes(surfaces)
+
         def array(a, dtype):
             return wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=dtype, device=device)
 
