@@ -3,6 +3,8 @@ moment of pressure ``rho g e`` (depth ``e``, linear over a flat triangle) on a w
 under the surface (clipped at the waterline), with the wet fraction of its area; the clipping's helpers.
 """
 
+from typing import Any
+
 import warp as wp
 
 
@@ -87,9 +89,23 @@ def corner_depths(depth: float, up: wp.vec3, v0: wp.vec3, v1: wp.vec3, v2: wp.ve
 
 
 @wp.func
-def odd_sign_first(p0: wp.vec3, p1: wp.vec3, p2: wp.vec3, u0: float, u1: float, u2: float, lone: bool):
-    """The corners and their values turned so that the one whose sign (``u > 0``) differs from the other two comes
-    first: the lone positive one (``lone``) or the lone non-positive one (branch-free selects)."""
+def lead_count(u0: float, u1: float, u2: float):
+    """How many of a triangle's corner values lead (``u > 0``): 0 none, 3 all, else the part the sign change cuts."""
+    n = int(0)
+    if u0 > 0.0:
+        n += 1
+    if u1 > 0.0:
+        n += 1
+    if u2 > 0.0:
+        n += 1
+    return n
+
+
+@wp.func
+def odd_sign_first(p0: Any, p1: Any, p2: Any, u0: float, u1: float, u2: float, lone: bool):
+    """The corners (vectors of one type: 3D, or a plane's 2D coordinates) and their values turned so that the one
+    whose sign (``u > 0``) differs from the other two comes first: the lone positive one (``lone``) or the lone
+    non-positive one (branch-free selects)."""
     odd0 = (u0 > 0.0) == lone
     odd1 = (u1 > 0.0) == lone
     pk = wp.where(odd0, p0, wp.where(odd1, p1, p2))

@@ -13,7 +13,14 @@ convention of the maximal-coordinate integrators, see ``warp_animats.physics``.
 
 import warp as wp
 
-from .buoyancy import corner_depths, odd_sign_first, pressure_on_triangle, submerged_pressure, wet_pieces
+from .buoyancy import (
+    corner_depths,
+    lead_count,
+    odd_sign_first,
+    pressure_on_triangle,
+    submerged_pressure,
+    wet_pieces,
+)
 from .water_implicit import assemble_jacobian, face_blocks, leading_moments
 from .water_planar import planar_blocks, planar_moments
 
@@ -129,13 +136,7 @@ def leading_drag(
     Returns:
         A spatial vector (moment about the frame origin, force).
     """
-    n_lead = int(0)
-    if u0 > 0.0:
-        n_lead += 1
-    if u1 > 0.0:
-        n_lead += 1
-    if u2 > 0.0:
-        n_lead += 1
+    n_lead = lead_count(u0, u1, u2)
     w = wp.spatial_vector()
     if n_lead > 0:
         w = drag_integral(p0, p1, p2, u0, u1, u2, area, normal, k_quad, c_lin)

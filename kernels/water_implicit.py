@@ -16,7 +16,7 @@ explicit. Rationale and measurements: ``docs/design/water.md``, "Implicit drag".
 import warp as wp
 
 from .block6 import blocks6, from_blocks6, matvec6, spd_inverse6
-from .buoyancy import odd_sign_first
+from .buoyancy import lead_count, odd_sign_first
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
 wp.set_module_options({"enable_backward": False})
@@ -58,13 +58,7 @@ def leading_moments(
     """:func:`piece_moments` of ``w = 2 k_quad u + c_lin`` over the leading part (``u > 0``) of a triangle with
     linear ``u``: the whole, a leading corner, or the whole less a trailing corner (the split of
     ``water.leading_drag``; at the cuts ``u = 0``, ``w = c_lin``)."""
-    n_lead = int(0)
-    if u0 > 0.0:
-        n_lead += 1
-    if u1 > 0.0:
-        n_lead += 1
-    if u2 > 0.0:
-        n_lead += 1
+    n_lead = lead_count(u0, u1, u2)
     a0 = float(0.0)
     a1 = wp.vec3(0.0)
     a2 = wp.mat33(0.0)

@@ -11,6 +11,8 @@ Rationale and measurements: ``docs/design/throughput.md``, "0.6.0".
 
 import warp as wp
 
+from .buoyancy import lead_count, odd_sign_first
+
 
 @wp.func
 def piece_moments2(p0: wp.vec2, p1: wp.vec2, p2: wp.vec2, w0: float, w1: float, w2: float, area: float):
@@ -36,13 +38,7 @@ def planar_moments(c0: wp.vec2, c1: wp.vec2, c2: wp.vec2, u0: float, u1: float, 
     """:func:`piece_moments2` of ``w = k2 u`` (``k2 = 2 k_quad``) over the leading part (``u > 0``) of a triangle
     with linear ``u``: the whole, a leading corner, or the whole less a trailing corner (``water.leading_drag``'s
     split; ``w = 0`` at the cuts)."""
-    n_lead = int(0)
-    if u0 > 0.0:
-        n_lead += 1
-    if u1 > 0.0:
-        n_lead += 1
-    if u2 > 0.0:
-        n_lead += 1
+    n_lead = lead_count(u0, u1, u2)
     a0 = float(0.0)
     a1 = wp.vec2(0.0)
     a2 = wp.vec3(0.0)
@@ -50,14 +46,7 @@ def planar_moments(c0: wp.vec2, c1: wp.vec2, c2: wp.vec2, u0: float, u1: float, 
         a0, a1, a2 = piece_moments2(c0, c1, c2, k2 * u0, k2 * u1, k2 * u2, area)
     if n_lead > 0 and n_lead < 3:
         lone = n_lead == 1
-        odd0 = (u0 > 0.0) == lone
-        odd1 = (u1 > 0.0) == lone
-        ck = wp.where(odd0, c0, wp.where(odd1, c1, c2))
-        cj = wp.where(odd0, c1, wp.where(odd1, c2, c0))
-        cl = wp.where(odd0, c2, wp.where(odd1, c0, c1))
-        uk = wp.where(odd0, u0, wp.where(odd1, u1, u2))
-        uj = wp.where(odd0, u1, wp.where(odd1, u2, u0))
-        ul = wp.where(odd0, u2, wp.where(odd1, u0, u1))
+        ck, cj, cl, uk, uj, ul = odd_sign_first(c0, c1, c2, u0, u1, u2, lone)
         t_j = uk / (uk - uj)
         t_l = uk / (uk - ul)
         b0, b1, b2 = piece_moments2(ck, ck + t_j * (cj - ck), ck + t_l * (cl - ck), k2 * uk, 0.0, 0.0, area * t_j * t_l)
