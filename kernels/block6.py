@@ -218,6 +218,36 @@ def matvec6_t(A: wp.spatial_matrix, x: wp.spatial_vector):
 
 
 @wp.func
+def rotated_sym6(R: wp.mat33, A: wp.spatial_matrix):
+    """``R6 A R6^T`` for a symmetric ``A`` and ``R6 = diag(R, R)`` (a body-frame 6x6 in the world frame), symmetric
+    as rounded. Plain multiplies and adds: Warp's ``mat33 * mat33`` sums with ``fmaf``, a library call on a CPU
+    target without FMA instructions, and took twice as long (docs/design/throughput.md, "0.6.1")."""
+    T = wp.spatial_matrix()  # A R6^T
+    for i in range(6):
+        for j in range(6):
+            s = float(0.0)
+            for k in range(3):
+                if j < 3:
+                    s = s + A[i, k] * R[j, k]
+                else:
+                    s = s + A[i, k + 3] * R[j - 3, k]
+            T[i, j] = s
+    C = wp.spatial_matrix()
+    for i in range(6):
+        for j in range(6):
+            if j <= i:
+                s = float(0.0)
+                for k in range(3):
+                    if i < 3:
+                        s = s + R[i, k] * T[k, j]
+                    else:
+                        s = s + R[i - 3, k] * T[k + 3, j]
+                C[i, j] = s
+                C[j, i] = s
+    return C
+
+
+@wp.func
 def blocks6(A: wp.spatial_matrix):
     """The 3x3 blocks of ``A = [[A11, A12], [A21, A22]]``."""
     A11 = wp.mat33()

@@ -15,7 +15,7 @@ explicit. Rationale and measurements: ``docs/design/water.md``, "Implicit drag".
 
 import warp as wp
 
-from .block6 import blocks6, from_blocks6, matvec6, spd_inverse6
+from .block6 import matvec6, rotated_sym6, spd_inverse6
 from .buoyancy import lead_count, odd_sign_first
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
@@ -157,9 +157,5 @@ def eval_implicit_drag(
     torque = wp.quat_rotate(rot, m_ang * wp.spatial_top(x) / dt + gyro)
     force = wp.quat_rotate(rot, m_lin * wp.spatial_bottom(x) / dt) - m * gravity
     body_f[b] = wp.spatial_vector(torque, force)
-    # the world-frame inverse R6 K^-1 R6^T by 3x3 blocks (the lower-left block the upper-right one transposed)
-    R = wp.quat_to_matrix(rot)
-    Rt = wp.transpose(R)
-    K_aa, K_al, _K_la, K_ll = blocks6(K_inv)
-    W_al = R * K_al * Rt
-    body_inv_mass6[b] = from_blocks6(R * K_aa * Rt, W_al, wp.transpose(W_al), R * K_ll * Rt)
+    # the world-frame inverse R6 K^-1 R6^T
+    body_inv_mass6[b] = rotated_sym6(wp.quat_to_matrix(rot), K_inv)

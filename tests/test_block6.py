@@ -122,6 +122,32 @@ def test_the_triangular_helpers_are_the_full_ones_without_the_zeros_terms():
     assert np.all(np.triu(tril, 1) == 0.0)
 
 
+@wp.kernel
+def _apply_rotated(R: wp.array(dtype=wp.mat33), K: wp.array(dtype=wp.spatial_matrix),
+                   out: wp.array(dtype=wp.spatial_matrix)):
+    i = wp.tid()
+    out[i] = block6.rotated_sym6(R[i], K[i])
+
+
+def test_rotated_sym6_is_the_congruence_by_the_block_rotation():
+    """``rotated_sym6(R, A) = diag(R, R) A diag(R, R)^T`` for a symmetric ``A``, symmetric as rounded."""
+    rng = np.random.default_rng(2)
+    n = 64
+    a = rng.normal(size=(n, 6, 6))
+    K = (a @ a.transpose(0, 2, 1)).astype(np.float32)
+    R = np.linalg.qr(rng.normal(size=(n, 3, 3)))[0].astype(np.float32)
+    out = wp.zeros(n, dtype=wp.spatial_matrix)
+    wp.launch(_apply_rotated, dim=n, inputs=[wp.array(R, dtype=wp.mat33), wp.array(K, dtype=wp.spatial_matrix)],
+              outputs=[out], device="cpu")
+    got = out.numpy().astype(np.float64)
+    R6 = np.zeros((n, 6, 6))
+    R6[:, :3, :3] = R6[:, 3:, 3:] = R
+    ref = R6 @ K.astype(np.float64) @ R6.transpose(0, 2, 1)
+    # two float32 sums of three products each, on entries of order 1-10
+    np.testing.assert_allclose(got, ref, atol=1e-5 * np.abs(ref).max())
+    assert np.array_equal(got, got.transpose(0, 2, 1))
+
+
 def test_replay_gives_warps_own_replay_bit_for_bit():
     """Ten physics steps of the muscle fish (water with its Jacobian, implicit drag, muscles, the direct solve),
     replayed once through ``Launch.launch()`` and once through ``Replay`` from the same start."""
