@@ -179,6 +179,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         hinge_target: wp.array(dtype=float),
         hinge_order: wp.array(dtype=wp.int32),
         block_first: wp.array(dtype=wp.int32),
+        hinge_multiplier_start: wp.array(dtype=wp.spatial_vector),
         hinges_per_copy: int,
         bodies_per_copy: int,
         newton_iterations: int,
@@ -206,6 +207,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         body_qd_prev: wp.array(dtype=wp.spatial_vector),
         body_qd_last: wp.array(dtype=wp.spatial_vector),
         body_iterate: wp.array(dtype=wp.transform),
+        hinge_multiplier: wp.array(dtype=wp.spatial_vector),
     ):
         n = wp.tid()
         nh = hinges_per_copy
@@ -295,6 +297,26 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 if g == h:
                     A = mirror_lower(A)
                 block_matrix[m0 + h * nh + g] = A
+
+        # the first guess: the hinge-point and axis rows' multipliers of the last step (its angle rows' kinds may
+        # change, so theirs start at 0), moved as the corrections below (a non-finite one, of a copy that failed,
+        # starts at 0)
+        for h in range(nh):
+            j = h0 + hinge_order[h]
+            lam = hinge_multiplier_start[j]
+            lam[5] = 0.0
+            if not wp.isfinite(wp.dot(lam, lam)):
+                lam = wp.spatial_vector()
+            hinge_multiplier[j] = lam
+            o = 2 * (v0 + h)
+            mp = matvec6(block_move[o], lam)
+            mc = matvec6(block_move[o + 1], lam)
+            bp = hinge_parent[j]
+            bc = hinge_child[j]
+            body_dx[bp] = body_dx[bp] + wp.spatial_bottom(mp)
+            body_dphi[bp] = body_dphi[bp] + wp.spatial_top(mp)
+            body_dx[bc] = body_dx[bc] + wp.spatial_bottom(mc)
+            body_dphi[bc] = body_dphi[bc] + wp.spatial_top(mc)
 
         for it in range(newton_iterations + 1):
             # each body's iterate (the start turned and moved by the corrections so far: its centre of mass and
@@ -451,6 +473,9 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 o = 2 * (v0 + h)
                 mp = matvec6(block_move[o], lam)
                 mc = matvec6(block_move[o + 1], lam)
+                summed = hinge_multiplier[j] + lam
+                summed[5] = 0.0
+                hinge_multiplier[j] = summed
                 if kind == ANGLE_SERVO:
                     hinge_lambda[j] = hinge_lambda[j] + lam[5]
                 elif kind == ANGLE_LOWER or kind == ANGLE_UPPER:

@@ -172,7 +172,7 @@ class Model:
         return self.copies * self.hinges_per_copy
 
     def state(self) -> State:
-        """A new state at the rest pose, at rest, with no twist history."""
+        """A new state at the rest pose, at rest, with no twist history and zero hinge multipliers."""
         n, d = self.body_count, self.device
         return State(
             body_q=wp.clone(self.body_q_rest),
@@ -180,6 +180,7 @@ class Model:
             body_f=wp.zeros(n, dtype=wp.spatial_vector, device=d),
             body_qd_prev=wp.zeros(n, dtype=wp.spatial_vector, device=d),
             body_qd_last=wp.zeros(n, dtype=wp.spatial_vector, device=d),
+            hinge_multiplier=wp.zeros(max(self.hinge_count, 1), dtype=wp.spatial_vector, device=d),
         )
 
     def control(self, command_count: int = 0, *, zero_order_hold: bool = False) -> Control:

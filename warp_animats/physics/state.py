@@ -3,7 +3,8 @@
 A state carries, besides the pose and twist, the twist history that the step's second-order force velocity needs
 (``kernels/articulation.py::eval_force_velocity``): the twist the step that made it started from and the twist it
 wrote. A twist changed from outside (a reset, a frozen copy) no longer equals ``body_qd_last``, and the next step
-then evaluates its forces at the twist as it is. :meth:`State.assign` copies all of it.
+then evaluates its forces at the twist as it is. It also carries the hinge multipliers of that step, the direct
+solve's first guess (which moves only its iterations' count and rounding). :meth:`State.assign` copies all of it.
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ class State:
             world; the forces of a step overwrite it.
         body_qd_prev: The twist the step that made this state started from, spatial_vector [B].
         body_qd_last: The twist that step wrote, spatial_vector [B].
+        hinge_multiplier: The multipliers of each hinge's hinge-point and axis rows (the first five entries; the
+            sixth 0) summed over the step that made this state by the direct solve, which starts the next step
+            from them, spatial_vector [max(H, 1)] (position level: kg m for the points, kg m^2 for the axes).
     """
 
     body_q: wp.array
@@ -33,18 +37,23 @@ class State:
     body_f: wp.array
     body_qd_prev: wp.array
     body_qd_last: wp.array
+    hinge_multiplier: wp.array
 
     def clear_history(self) -> None:
-        """Forgets the twist history (the next step evaluates its forces at the state's twist)."""
+        """Forgets the twist history (the next step evaluates its forces at the state's twist) and the hinge
+        multipliers (the next direct solve starts from zero)."""
         self.body_qd_prev.zero_()
         self.body_qd_last.zero_()
+        self.hinge_multiplier.zero_()
 
     def assign(self, other: State) -> None:
-        """Copies ``other``'s pose, twist and twist history into this state (its arrays keep their addresses)."""
+        """Copies ``other``'s pose, twist, twist history and hinge multipliers into this state (its arrays keep
+        their addresses)."""
         wp.copy(self.body_q, other.body_q)
         wp.copy(self.body_qd, other.body_qd)
         wp.copy(self.body_qd_prev, other.body_qd_prev)
         wp.copy(self.body_qd_last, other.body_qd_last)
+        wp.copy(self.hinge_multiplier, other.hinge_multiplier)
 
 
 @dataclass
