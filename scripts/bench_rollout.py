@@ -19,12 +19,14 @@ CPU each Warp kernel runs on one core, so P processes use P cores.
 
 If MuJoCo is installed (``pip install -e ".[bench]"``), the same fish is rolled out with ``mujoco.rollout`` on every
 core for the same number of steps (see ``warp_animats/benchmarks/mujoco_fish.py``) and the ratio warp_animats /
-MuJoCo is printed.
+MuJoCo is printed. The split and MuJoCo are timed ``--repeats`` rounds (default 3), interleaved, and each side's best
+round is its figure: on a shared machine noise only ever slows a run, and interleaving exposes both sides to it alike.
+For the same cores on both sides, give ``--processes`` and ``--mujoco-threads`` the same count.
 
 Usage::
 
     python scripts/bench_rollout.py
-    python scripts/bench_rollout.py --processes 2
+    python scripts/bench_rollout.py --processes 2 --mujoco-threads 2 --sizes 1024 4096
     python scripts/bench_rollout.py --sizes 1024 4096 16384 --device cuda:0 --episode-seconds 2
 """
 
@@ -412,6 +414,9 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--processes", type=int, default=1, help="also evaluate each population split over this many processes"
     )
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="interleaved rounds of the split and MuJoCo timings (best reported)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the random genomes")
     parser.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo comparison")
     parser.add_argument("--mujoco-threads", type=int, default=None, help="MuJoCo rollout threads (None: every core)")
@@ -419,6 +424,8 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if min(args.sizes) < 1 or args.episode_seconds <= 0 or args.processes < 1 or args.part_steps < 0:
         parser.error("--sizes and --processes must be positive, --episode-seconds > 0, --part-steps >= 0")
+    if args.repeats < 1:
+        parser.error(f"--repeats must be a positive integer (interleaved timing rounds), got {args.repeats}")
 
     wp.init()
     device = wp.get_device(args.device)
@@ -449,64 +456,83 @@ def main(argv=None) -> None:
     print()
     _print_parts(single, sim.substeps)
 
-    split = []
-    if args.processes > 1:
-        print()
-        t0 = time.perf_counter()
-        pool = WorkerPool(args.processes, args.scene, args.episode_seconds, args.device)
-        print(f"{args.processes} worker processes started (spawn) in {time.perf_counter() - t0:.1f} s")
-        try:
-            for n in args.sizes:
-                split.append(pool.evaluate(n, args.seed))
-                print(f"  done: N = {n} over {len(split[-1].shares)} processes", flush=True)
-        finally:
-            pool.close()
-        print()
-        print(f"Population split over {args.processes} processes (wall = from 'go' to the last result):")
-        _print_split(single, split, args.processes)
-
-    mujoco_results, mj_threads = {}, None
-    print()
+    # the split and MuJoCo timings, interleaved round by round on the same cores: a shared machine's noise only
+    # slows a run, so each side's best round is its figure (and the spread is printed)
     from warp_animats.benchmarks import mujoco_fish  # here, not at the top: the spawned workers need no MuJoCo
 
     ok, why = mujoco_fish.available()
+    use_mj = ok and not args.no_mujoco
+    if args.processes > 1 or use_mj:
+        print()
+        pool = mj = None
+        try:
+            if args.processes > 1:
+                t0 = time.perf_counter()
+                pool = WorkerPool(args.processes, args.scene, args.episode_seconds, args.device)
+                print(f"{args.processes} worker processes started (spawn) in {time.perf_counter() - t0:.1f} s")
+            if use_mj:
+                mj = mujoco_fish.MujocoBench(scene, threads=args.mujoco_threads, chunk=args.mujoco_chunk)
+                mj.prepare(steps)
+                mj.run(min(8, max(args.sizes)), steps)  # warm-up: starts the pool's threads, touches the buffers
+            rounds = {n: ([], []) for n in args.sizes}
+            for n in args.sizes:
+                for _ in range(args.repeats):
+                    if pool is not None:
+                        rounds[n][0].append(pool.evaluate(n, args.seed))
+                    if mj is not None:
+                        rounds[n][1].append(mj.run(n, steps))
+                print(f"  done: N = {n}, {args.repeats} rounds", flush=True)
+        finally:
+            if pool is not None:
+                pool.close()
+            if mj is not None:
+                mj.close()
+        split = [max(rounds[n][0], key=lambda r: r.env_steps_per_second) for n in args.sizes] if pool else []
+        mujoco_results = {n: min(rounds[n][1], key=lambda m: m.seconds) for n in args.sizes} if mj else {}
+        mj_threads = mj.threads if mj else None
+        print(f"(each side's best of {args.repeats} interleaved rounds; env-steps/s of the rounds in brackets)")
+    else:
+        split, mujoco_results, mj_threads, rounds = [], {}, None, {}
+    if split:
+        print()
+        print(f"Population split over {args.processes} processes (wall = from 'go' to the last result):")
+        _print_split(single, split, args.processes)
+        for n in args.sizes:
+            print(f"  N = {n}: [{', '.join(f'{r.env_steps_per_second:,.0f}' for r in rounds[n][0])}]")
+    print()
     if args.no_mujoco:
         print("MuJoCo comparison skipped (--no-mujoco).")
     elif not ok:
         print(why)
     else:
-        with mujoco_fish.MujocoBench(scene, threads=args.mujoco_threads, chunk=args.mujoco_chunk) as mj:
-            mj.prepare(steps)
-            mj.run(min(8, max(args.sizes)), steps)  # warm-up: starts the pool's threads, touches the buffers
-            mj_threads = mj.threads
-            print(
-                f"MuJoCo comparison ({why}, {mj.threads} rollout threads, {mj.model.opt.timestep * 1e3:g} ms steps, "
-                f"inertia-box fluid model, implicitfast, {steps} steps from rest, travelling-wave torques):"
+        print(
+            f"MuJoCo comparison ({why}, {mj_threads} rollout threads, {scene.simulation.dt * 1e3:g} ms steps, "
+            f"inertia-box fluid model, implicitfast, {steps} steps from rest, travelling-wave torques):"
+        )
+        head = (
+            f"{'N':>6} {'MuJoCo s':>9} {'MuJoCo env-steps/s':>19} {'warp env-steps/s':>17} {'warp/MuJoCo':>12}"
+            + (f" {f'warp x{args.processes}/MuJoCo':>16}" if split else "")
+            + f" {'root moved m':>13}"
+        )
+        print(head)
+        print("-" * len(head))
+        split_by_n = {r.n: r for r in split}
+        for r in single:
+            m = mujoco_results[r.n]
+            line = (
+                f"{r.n:>6} {m.seconds:>9.3f} {m.env_steps_per_second:>19,.0f} {r.env_steps_per_second:>17,.0f} "
+                f"{r.env_steps_per_second / m.env_steps_per_second:>12.2f}"
             )
-            head = (
-                f"{'N':>6} {'MuJoCo s':>9} {'MuJoCo env-steps/s':>19} {'warp env-steps/s':>17} {'warp/MuJoCo':>12}"
-                + (f" {f'warp x{args.processes}/MuJoCo':>16}" if split else "")
-                + f" {'root moved m':>13}"
-            )
-            print(head)
-            print("-" * len(head))
-            split_by_n = {r.n: r for r in split}
-            for r in single:
-                m = mj.run(r.n, steps)
-                mujoco_results[r.n] = m
-                line = (
-                    f"{r.n:>6} {m.seconds:>9.3f} {m.env_steps_per_second:>19,.0f} {r.env_steps_per_second:>17,.0f} "
-                    f"{r.env_steps_per_second / m.env_steps_per_second:>12.2f}"
-                )
-                if split:
-                    s = split_by_n[r.n]
-                    line += f" {s.env_steps_per_second / m.env_steps_per_second:>16.2f}"
-                line += f" {m.root_displacement:>13.3f}" + ("" if m.finite else "  NON-FINITE")
-                print(line)
-            print(
-                "  (MuJoCo replays precomputed torques with one closed-form drag per body; warp_animats runs the "
-                "network, eyes, muscles and per-triangle water)"
-            )
+            if split:
+                line += f" {split_by_n[r.n].env_steps_per_second / m.env_steps_per_second:>16.2f}"
+            line += f" {m.root_displacement:>13.3f}" + ("" if m.finite else "  NON-FINITE")
+            print(line)
+        for n in args.sizes:
+            print(f"  N = {n}: [{', '.join(f'{m.env_steps_per_second:,.0f}' for m in rounds[n][1])}]")
+        print(
+            "  (MuJoCo replays precomputed torques with one closed-form drag per body; warp_animats runs the "
+            "network, eyes, muscles and per-triangle water)"
+        )
 
     print()
     print("Summary (env-steps/s):")
