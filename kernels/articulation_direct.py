@@ -298,15 +298,18 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                     A = mirror_lower(A)
                 block_matrix[m0 + h * nh + g] = A
 
-        # the first guess: the hinge-point and axis rows' multipliers of the last step (its angle rows' kinds may
-        # change, so theirs start at 0), moved as the corrections below (a non-finite one, of a copy that failed,
-        # starts at 0)
+        # the first guess: the last step's hinge-point and axis multipliers, moved as the corrections below, unless
+        # an angle row ended that step active in the copy (an end stop, a servo: the rows' set may change, and the
+        # equality rows' multipliers carried part of its push) or one is not finite (a copy that failed)
+        warm = float(1.0)
+        for h in range(nh):
+            lam = hinge_multiplier_start[h0 + h]
+            if lam[5] != 0.0 or not wp.isfinite(wp.dot(lam, lam)):
+                warm = 0.0
         for h in range(nh):
             j = h0 + hinge_order[h]
-            lam = hinge_multiplier_start[j]
+            lam = warm * hinge_multiplier_start[j]
             lam[5] = 0.0
-            if not wp.isfinite(wp.dot(lam, lam)):
-                lam = wp.spatial_vector()
             hinge_multiplier[j] = lam
             o = 2 * (v0 + h)
             mp = matvec6(block_move[o], lam)
@@ -473,8 +476,10 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 o = 2 * (v0 + h)
                 mp = matvec6(block_move[o], lam)
                 mc = matvec6(block_move[o + 1], lam)
+                # summed over the step; the sixth entry 1 once the angle row has been active in it
                 summed = hinge_multiplier[j] + lam
-                summed[5] = 0.0
+                active = wp.where(kind == ANGLE_NONE or kind == ANGLE_RELEASE, 0.0, 1.0)
+                summed[5] = wp.max(hinge_multiplier[j][5], active)
                 hinge_multiplier[j] = summed
                 if kind == ANGLE_SERVO:
                     hinge_lambda[j] = hinge_lambda[j] + lam[5]

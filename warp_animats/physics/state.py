@@ -27,9 +27,11 @@ class State:
             world; the forces of a step overwrite it.
         body_qd_prev: The twist the step that made this state started from, spatial_vector [B].
         body_qd_last: The twist that step wrote, spatial_vector [B].
-        hinge_multiplier: The multipliers of each hinge's hinge-point and axis rows (the first five entries; the
-            sixth 0) summed over the step that made this state by the direct solve, which starts the next step
-            from them, spatial_vector [max(H, 1)] (position level: kg m for the points, kg m^2 for the axes).
+        hinge_multiplier: The multipliers of each hinge's hinge-point and axis rows summed over the step that made
+            this state by the direct solve (the first five entries; position level: kg m for the points, kg m^2
+            for the axes) and 1 in the sixth where its angle row (an end stop, a servo) was active in that step,
+            else 0, spatial_vector [max(H, 1)]. The next direct solve starts from them where no angle row of the
+            copy was active.
     """
 
     body_q: wp.array
