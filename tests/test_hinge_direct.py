@@ -13,7 +13,7 @@ from tests.test_scene import _expect, fish_data  # noqa: F401 (a fixture)
 from tests.test_timestep import pair, qmul
 from tests.water_reference import rotate
 from warp_animats import physics
-from warp_animats.animat import scene_definitions
+from warp_animats.animat import Animat, scene_definitions
 from warp_animats.run import scene_with_episode
 from warp_animats.scene import load_scene
 from warp_animats.water import Water
@@ -131,6 +131,51 @@ def test_a_joint_pushed_into_its_hard_limit_stays_within_it(device):
     assert worst_angle > 0.99  # it did reach the limit
     assert worst_angle < 1.0 + 1e-5
     assert worst_gap < 1e-6
+
+
+def test_the_warm_start_moves_only_rounding_and_lives_in_the_state(device):
+    """Each step's solve starts from the last step's multipliers (``State.hinge_multiplier``): fish stepped so swim
+    as fish whose multipliers are zeroed before every step, to rounding; the state carries them, ``assign`` copies
+    them, ``clear_history`` forgets them, and an end stop's hinge is flagged (no warm start after it)."""
+    scene = load_scene("plate_fish")
+    dt = scene.simulation.dt
+    final, worlds = {}, {}
+    for mode in ("warm", "cold"):
+        w = Animat(scene, copies=3, device=device).world
+        for k in range(400):
+            if k % 4 == 0:  # three waves of 2, 5 and 9 Hz
+                phase = 2.0 * math.pi * np.array([[2.0], [5.0], [9.0]]) * k * dt + np.arange(3)
+                w.set_commands((0.5 + 0.4 * np.sin(phase)).astype(np.float32))
+            if mode == "cold":
+                w.state.hinge_multiplier.zero_()
+            w.step(dt)
+        final[mode], worlds[mode] = w.state.body_q.numpy(), w
+    # each solve stops at float32 rounding (newton_tolerance 1e-7) from either start; over 2 s the swims carry that
+    # apart by 4.3e-6 (measured; positions up to 0.76 m), where a wrong first guess that still converged would not
+    # show and one that did not would move the fish by millimetres
+    assert np.abs(final["warm"] - final["cold"]).max() < 1e-4
+    state = worlds["warm"].state
+    lam = state.hinge_multiplier.numpy()
+    assert np.isfinite(lam).all() and np.abs(lam[:, :2]).max() > 0.0 and np.isin(lam[:, 5], (0.0, 1.0)).all()
+    other = worlds["cold"].state
+    other.assign(state)
+    assert np.array_equal(other.hinge_multiplier.numpy(), lam)
+    state.clear_history()
+    assert not state.hinge_multiplier.numpy().any()
+
+    from tests.test_sim import _two_plate_chain
+
+    bodies, hinges = _two_plate_chain()  # limits +-1 rad
+    world = World(bodies, hinges, device=device, solver=DIRECT)
+    world.model.gravity = (0.0, 0.0, 0.0)
+    qd = world.state.body_qd.numpy()
+    qd[1] = [0, 0, 20.0, 0, -20.0 * 0.025, 0]  # into the limit within 50 ms
+    world.state.body_qd.assign(qd)
+    flags = []
+    for _ in range(60):
+        world.step(1.0 / 600.0)
+        flags.append(world.state.hinge_multiplier.numpy()[0, 5])
+    assert flags[0] == 0.0 and max(flags) == 1.0
 
 
 def _servo_angles(config, device, seconds=0.3, dt=1.0 / 600.0):
