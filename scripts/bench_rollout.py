@@ -13,9 +13,10 @@ and prints:
   integrator, and the rest of a step (the twist for the forces, force terms, tracking the fitness once per
   control step); their sum is set against the measured episode.
 
-``--processes P`` also evaluates each population split over P worker processes (spawned; each builds its own
-``Evaluator`` for its share and evaluates it, all starting together) and reports the combined env-steps/s: on the
-CPU each Warp kernel runs on one core, so P processes use P cores.
+``--processes P`` also evaluates each population over P worker processes (spawned; each builds an ``Evaluator``
+of one chunk, ``--chunk`` networks, default 512, and evaluates the chunks it is handed: each chunk goes to whichever
+worker is free, all starting together) and reports the combined env-steps/s: on the CPU each Warp kernel runs on
+one core, so P processes use P cores.
 
 If MuJoCo is installed (``pip install -e ".[bench]"``), the same fish is rolled out with ``mujoco.rollout`` on every
 core for the same number of steps (see ``warp_animats/benchmarks/mujoco_fish.py``) and the ratio warp_animats /
@@ -36,6 +37,7 @@ import argparse
 import dataclasses
 import gc
 import multiprocessing as mp
+import multiprocessing.connection as mp_connection
 import os
 import resource
 import sys
@@ -218,7 +220,8 @@ def run_size(scene, n: int, *, device, seed: int, part_steps: int) -> SizeResult
 
 
 def _worker(conn, scene_name: str, episode_seconds: float, device_name) -> None:
-    """A worker process: builds an evaluator per request, waits for 'go', evaluates, sends the figures."""
+    """A worker process: per population size, builds an evaluator of the largest chunk, then evaluates the chunks
+    it is handed (each chunk's random genomes from its own seed) until told that the size is done."""
     wp.init()
     scene = _scene(scene_name, episode_seconds)
     device = wp.get_device(device_name)
@@ -230,15 +233,14 @@ def _worker(conn, scene_name: str, episode_seconds: float, device_name) -> None:
         msg = conn.recv()
         if msg is None:
             break
-        n, seed = msg
-        ev = Evaluator(scene, capacity=n, device=device)
+        ev = Evaluator(scene, capacity=msg, device=device)
         _warm(ev)
-        genomes = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, ev.shape.genome_size))
         conn.send(("ready", ev.build_seconds))
-        if conn.recv() != "go":
-            break
-        res = ev.evaluate(genomes, seed=seed)
-        conn.send((res.env_steps, res.seconds, image_peak_rss()))
+        while (task := conn.recv()) is not None:  # (chunk index, size, seed)
+            index, size, seed = task
+            genomes = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(size, ev.shape.genome_size))
+            res = ev.evaluate(genomes, seed=seed)
+            conn.send((index, res.env_steps, res.seconds, image_peak_rss()))
         del ev
         gc.collect()
     conn.close()
@@ -249,10 +251,11 @@ class SplitResult:
     """Figures of one population size split over several processes."""
 
     n: int
-    shares: list
+    chunks: list
     env_steps: int
     seconds: float
     build: float
+    worker_chunks: list
     worker_seconds: list
     worker_peak: list
 
@@ -262,7 +265,7 @@ class SplitResult:
 
 
 class WorkerPool:
-    """``count`` spawned worker processes that evaluate shares of a population simultaneously."""
+    """``count`` spawned worker processes that evaluate a population together, chunk by chunk."""
 
     def __init__(self, count: int, scene_name: str, episode_seconds: float, device_name):
         ctx = mp.get_context("spawn")
@@ -278,26 +281,46 @@ class WorkerPool:
             if c.recv() != "started":
                 raise RuntimeError("a worker process failed to start")
 
-    def evaluate(self, n: int, seed: int) -> SplitResult:
-        """Splits ``n`` networks over the workers (as evenly as possible) and times them evaluating together."""
-        shares = [len(a) for a in np.array_split(np.arange(n), len(self.conns))]
-        active = [(c, s) for c, s in zip(self.conns, shares) if s > 0]
-        for i, (c, s) in enumerate(active):
-            c.send((s, seed + 1000 * i))
-        builds = [c.recv()[1] for c, _ in active]  # every worker has built and warmed up
+    def evaluate(self, n: int, seed: int, chunk: int = 0) -> SplitResult:
+        """Evaluates ``n`` networks in chunks of at most ``chunk`` (0: one share per worker, as even as possible),
+        each handed to whichever worker is free (as ``mujoco.rollout``'s threads take their rollouts)."""
+        count = max(len(self.conns), -(-n // chunk)) if chunk > 0 else len(self.conns)
+        sizes = [len(a) for a in np.array_split(np.arange(n), count) if len(a) > 0]
+        for c in self.conns:
+            c.send(max(sizes))
+        builds = [c.recv()[1] for c in self.conns]  # every worker has built and warmed up
+        todo = list(enumerate(sizes))[::-1]
+        done, busy = {}, {}
+        per_worker = {c: [0, 0.0, 0] for c in self.conns}  # chunks, seconds, peak memory
         t0 = time.perf_counter()
-        for c, _ in active:
-            c.send("go")
-        results = [c.recv() for c, _ in active]
+        for c in self.conns:
+            if todo:
+                i, size = todo.pop()
+                c.send((i, size, seed + 1000 * i))
+                busy[c] = i
+        while busy:
+            for c in mp_connection.wait(list(busy)):
+                index, steps, secs, peak = c.recv()
+                done[index] = steps
+                stats = per_worker[c]
+                stats[0], stats[1], stats[2] = stats[0] + 1, stats[1] + secs, max(stats[2], peak)
+                del busy[c]
+                if todo:
+                    i, size = todo.pop()
+                    c.send((i, size, seed + 1000 * i))
+                    busy[c] = i
         seconds = time.perf_counter() - t0
+        for c in self.conns:
+            c.send(None)  # this size is done
         return SplitResult(
             n=n,
-            shares=[s for _, s in active],
-            env_steps=sum(r[0] for r in results),
+            chunks=sizes,
+            env_steps=sum(done.values()),
             seconds=seconds,
             build=max(builds),
-            worker_seconds=[r[1] for r in results],
-            worker_peak=[r[2] for r in results],
+            worker_chunks=[per_worker[c][0] for c in self.conns],
+            worker_seconds=[per_worker[c][1] for c in self.conns],
+            worker_peak=[per_worker[c][2] for c in self.conns],
         )
 
     def close(self) -> None:
@@ -381,18 +404,19 @@ def _print_parts(results: list[SizeResult], substeps: int) -> None:
 def _print_split(single: list[SizeResult], split: list[SplitResult], processes: int) -> None:
     by_n = {r.n: r for r in single}
     head = (
-        f"{'N':>6} {'shares':>14} {'build s':>8} {'wall s':>8} {'worker s':>16} {'env-steps/s':>12} "
-        f"{'x 1 proc':>9} {'worker peak MiB':>18}"
+        f"{'N':>6} {'chunks':>10} {'per worker':>11} {'build s':>8} {'wall s':>8} {'worker s':>12} "
+        f"{'env-steps/s':>12} {'x 1 proc':>9} {'worker peak MiB':>16}"
     )
     print(head)
     print("-" * len(head))
     for r in split:
         one = by_n.get(r.n)
         speedup = f"{r.env_steps_per_second / one.env_steps_per_second:.2f}" if one else "n/a"
+        chunks = f"{len(r.chunks)}x{max(r.chunks)}"
         print(
-            f"{r.n:>6} {'+'.join(map(str, r.shares)):>14} {r.build:>8.2f} {r.seconds:>8.3f} "
-            f"{'/'.join(f'{s:.2f}' for s in r.worker_seconds):>16} {r.env_steps_per_second:>12,.0f} "
-            f"{speedup:>9} {'/'.join(f'{p / MIB:.0f}' for p in r.worker_peak):>18}"
+            f"{r.n:>6} {chunks:>10} {'+'.join(map(str, r.worker_chunks)):>11} {r.build:>8.2f} {r.seconds:>8.3f} "
+            f"{'/'.join(f'{s:.2f}' for s in r.worker_seconds):>12} {r.env_steps_per_second:>12,.0f} "
+            f"{speedup:>9} {'/'.join(f'{p / MIB:.0f}' for p in r.worker_peak):>16}"
         )
 
 
@@ -415,6 +439,10 @@ def main(argv=None) -> None:
         "--processes", type=int, default=1, help="also evaluate each population split over this many processes"
     )
     parser.add_argument(
+        "--chunk", type=int, default=512,
+        help="networks per chunk of the split, each chunk to whichever process is free (0: one share per process)",
+    )
+    parser.add_argument(
         "--repeats", type=int, default=3, help="interleaved rounds of the split and MuJoCo timings (best reported)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the random genomes")
@@ -424,6 +452,8 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     if min(args.sizes) < 1 or args.episode_seconds <= 0 or args.processes < 1 or args.part_steps < 0:
         parser.error("--sizes and --processes must be positive, --episode-seconds > 0, --part-steps >= 0")
+    if args.chunk < 0:
+        parser.error(f"--chunk must be 0 (one share per process) or a positive number of networks, got {args.chunk}")
     if args.repeats < 1:
         parser.error(f"--repeats must be a positive integer (interleaved timing rounds), got {args.repeats}")
 
@@ -478,7 +508,7 @@ def main(argv=None) -> None:
             for n in args.sizes:
                 for _ in range(args.repeats):
                     if pool is not None:
-                        rounds[n][0].append(pool.evaluate(n, args.seed))
+                        rounds[n][0].append(pool.evaluate(n, args.seed, args.chunk))
                     if mj is not None:
                         rounds[n][1].append(mj.run(n, steps))
                 print(f"  done: N = {n}, {args.repeats} rounds", flush=True)
@@ -495,7 +525,7 @@ def main(argv=None) -> None:
         split, mujoco_results, mj_threads, rounds = [], {}, None, {}
     if split:
         print()
-        print(f"Population split over {args.processes} processes (wall = from 'go' to the last result):")
+        print(f"Population over {args.processes} processes in chunks (wall = from 'go' to the last result):")
         _print_split(single, split, args.processes)
         for n in args.sizes:
             print(f"  N = {n}: [{', '.join(f'{r.env_steps_per_second:,.0f}' for r in rounds[n][0])}]")

@@ -19,7 +19,10 @@ def _bench():
     return module
 
 
-@pytest.mark.parametrize(("args", "option"), [(["--repeats", "0"], "--repeats"), (["--sizes", "0"], "--sizes")])
+@pytest.mark.parametrize(
+    ("args", "option"),
+    [(["--repeats", "0"], "--repeats"), (["--sizes", "0"], "--sizes"), (["--chunk", "-1"], "--chunk")],
+)
 def test_a_bad_option_exits_2_naming_it(args, option, capsys):
     with pytest.raises(SystemExit) as exc:
         _bench().main(args)
@@ -36,5 +39,5 @@ def test_a_small_split_run_reports_the_best_of_its_rounds():
     rounds = [line for line in out.splitlines() if line.strip().startswith("N = 2: [")]
     figures = [float(x.replace(",", "")) for x in rounds[0].split("[")[1].rstrip("]").split(", ")]
     assert len(rounds) == 1 and len(figures) == 2  # the rounds' env-steps/s ("1,234, 1,567")
-    table = next(line for line in out.splitlines() if line.split()[:2] == ["2", "1+1"])
-    assert float(table.split()[5].replace(",", "")) == pytest.approx(max(figures), rel=1e-3)
+    table = next(line for line in out.splitlines() if line.split()[:3] == ["2", "2x1", "1+1"])  # a chunk each
+    assert float(table.split()[6].replace(",", "")) == pytest.approx(max(figures), rel=1e-3)
