@@ -385,9 +385,13 @@ def triangle_wrench_exact(
     return w
 
 
-def _water_kernel(exact: bool, jacobian: bool):
+def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False):
     """``eval_water`` with its drag rule fixed when it compiles (``exact``: ``triangle_wrench_exact``) and, with
-    ``jacobian``, each body's drag Jacobian (body frame) written to ``body_drag_jac`` (unread without)."""
+    ``jacobian``, each body's drag Jacobian (body frame) written to ``body_drag_jac`` (unread without). With
+    ``planar_only`` (exact, with the Jacobian) every body takes the fast path and the general one is not compiled:
+    for a launch where the fast path's conditions hold for every body whatever its pose (no surface, no
+    per-triangle pressure, no linear drag or skin friction; ``water.eval_water`` picks it), the same results bit
+    for bit in a smaller function."""
 
     def eval_water(
         body_q: wp.array(dtype=wp.transform),
@@ -455,8 +459,8 @@ def _water_kernel(exact: bool, jacobian: bool):
         jac_ll = wp.mat33(0.0)
         # the fast path (exact rule with its Jacobian, wholly wet, pressure drag alone): moments in each plane of the
         # body's surface, read from one copy's planes (kernels/water_planar.py), and the wrench J xi / 2
-        planar = False
-        if wp.static(exact and jacobian):
+        planar = wp.static(planar_only)
+        if wp.static(exact and jacobian and not planar_only):
             planar = depth[1] == 0.0 and c_lin == 0.0 and c_skin == 0.0
         if planar:
             for p in range(plane_start[b], plane_end[b]):
@@ -492,6 +496,8 @@ def _water_kernel(exact: bool, jacobian: bool):
                 jac_aa * omega + jac_al * vel, wp.transpose(jac_al) * omega + jac_ll * vel
             )
         for t in range(body_tri_start[b], wp.where(planar, body_tri_start[b], body_tri_start[b + 1])):
+            if wp.static(planar_only):
+                continue
             v0 = tri_vertex[t, 0] - com
             v1 = tri_vertex[t, 1] - com
             v2 = tri_vertex[t, 2] - com
@@ -536,6 +542,7 @@ def _water_kernel(exact: bool, jacobian: bool):
             body_f[b] = body_f[b] + wp.spatial_vector(torque, force)
 
     key = ("eval_water_exact" if exact else "eval_water_centroid") + ("_implicit" if jacobian else "")
+    key += "_planar" if planar_only else ""
     return wp.Kernel(eval_water, key=key)
 
 
@@ -545,3 +552,5 @@ eval_water_centroid = _water_kernel(False, False)
 eval_water_exact = _water_kernel(True, False)
 eval_water_centroid_implicit = _water_kernel(False, True)
 eval_water_exact_implicit = _water_kernel(True, True)
+#: ``eval_water_exact_implicit`` with every body on the fast path (its conditions hold for the whole launch).
+eval_water_exact_implicit_planar = _water_kernel(True, True, planar_only=True)

@@ -101,3 +101,35 @@ def test_coplanar_triangles_share_one_plane():
     normal = tris.plane_normal.numpy()[:6]
     np.testing.assert_allclose(np.abs(normal).sum(axis=1), 1.0, atol=1e-7)  # the box's six axis normals
     assert len({tuple(np.round(n).astype(int)) for n in normal}) == 6
+
+
+def _recorded_kernel(water, tris, q, qd, com, pressure="auto"):
+    n = q.shape[0]
+    launches = eval_water(
+        water, tris, wp.array(q, dtype=wp.transform, device="cpu"), wp.array(qd, dtype=wp.spatial_vector, device="cpu"),
+        wp.array(com, dtype=wp.vec3, device="cpu"), wp.zeros(n, dtype=wp.spatial_vector, device="cpu"),
+        overwrite=True, drag_jac=wp.zeros(n, dtype=wp.spatial_matrix, device="cpu"), pressure=pressure, record=True,
+    )
+    return launches[0].kernel.key
+
+
+def test_where_no_pose_leaves_the_fast_path_its_kernel_is_compiled_without_the_general_one(bodies, monkeypatch):
+    """No surface, no per-triangle pressure, the pressure drag alone: every body takes the fast path whatever its
+    pose, so the launch uses the kernel without the general path (the same numbers bit for bit); anything that can
+    send a body down the general path keeps the full kernel."""
+    tris, q, qd, com = bodies
+    water = Water(drag_rule="exact")  # buoyancy on (closed form: no surface), no surface
+    assert _recorded_kernel(water, tris, q, qd, com) == "eval_water_exact_implicit_planar"
+    planar = evaluate(water, tris, q, qd, com, jacobian=True)
+    monkeypatch.setattr("warp_animats.water._always_planar", lambda *args: False)
+    assert _recorded_kernel(water, tris, q, qd, com) == "eval_water_exact_implicit"
+    full = evaluate(water, tris, q, qd, com, jacobian=True)
+    monkeypatch.undo()
+    assert np.array_equal(planar[0], full[0]) and np.array_equal(planar[1], full[1])
+    for other, pressure in (
+        (Water(drag_rule="exact", surface_height=0.0), "auto"),
+        (Water(drag_rule="exact", linear_drag=0.1), "auto"),
+        (Water(drag_rule="exact", skin_friction=0.01), "auto"),
+        (water, "triangles"),
+    ):
+        assert _recorded_kernel(other, tris, q, qd, com, pressure) == "eval_water_exact_implicit"

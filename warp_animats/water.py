@@ -243,8 +243,11 @@ def eval_water(
     surface = float(water.surface_height) if water.surface_height is not None else 0.0
     if drag_jac is not None and drag_jac.shape[0] < tris.body_count:
         raise ValueError(f"drag_jac holds {drag_jac.shape[0]} matrices; the model has {tris.body_count} bodies")
+    kernel = _WATER_KERNELS[(water.drag_rule, drag_jac is not None)]
+    if kernel is water_kernels.eval_water_exact_implicit and _always_planar(water, has_surface, mode):
+        kernel = water_kernels.eval_water_exact_implicit_planar  # the same results, without the general path
     launch = wp.launch(
-        _WATER_KERNELS[(water.drag_rule, drag_jac is not None)],
+        kernel,
         dim=tris.body_count,
         inputs=[
             body_q,
@@ -283,6 +286,14 @@ def eval_water(
         record_cmd=record,
     )
     return [launch] if record else None
+
+
+def _always_planar(water: Water, has_surface: int, mode: int) -> bool:
+    """Whether every body takes the water kernel's fast path whatever its pose: no surface to reach, no per-triangle
+    pressure asked for, the pressure drag alone (``kernels/water.py``, ``planar``)."""
+    return has_surface == 0 and mode != _PRESSURE_MODES["triangles"] and water.linear_drag == 0.0 and (
+        water.skin_friction == 0.0
+    )
 
 
 _NO_JACOBIAN = {}
