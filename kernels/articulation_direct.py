@@ -180,6 +180,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         hinge_order: wp.array(dtype=wp.int32),
         block_first: wp.array(dtype=wp.int32),
         hinge_multiplier_start: wp.array(dtype=wp.spatial_vector),
+        hinge_limit_half: wp.array(dtype=wp.vec4),
         hinges_per_copy: int,
         bodies_per_copy: int,
         newton_iterations: int,
@@ -351,21 +352,36 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 Gp = block_jac[2 * (v0 + h)]
                 r3 = -(Gp[3, 0] * cr[0] + Gp[3, 1] * cr[1] + Gp[3, 2] * cr[2])
                 r4 = -(Gp[4, 0] * cr[0] + Gp[4, 1] * cr[1] + Gp[4, 2] * cr[2])
-                theta = hinge_angle_of(qp, qc, fp, fc, axis)
+                # theta / 2's sine and cosine up to one positive factor, the cosine made >= 0 (the same rotation):
+                # theta < lower where sin(theta / 2 - lower / 2) < 0, so the angle itself (an atan2) is taken
+                # only for an active angle row
+                q_rel = wp.quat_inverse(qp * fp) * (qc * fc)
+                hs = wp.dot(wp.vec3(q_rel[0], q_rel[1], q_rel[2]), axis)
+                hc = q_rel[3]
+                if hc < 0.0:
+                    hs = -hs
+                    hc = -hc
+                half = hinge_limit_half[j]
+                below = hs * half[0] - hc * half[1] < 0.0
+                above = hs * half[2] - hc * half[3] > 0.0
                 hard = hinge_limit_ke[j] == 0.0
                 kind = ANGLE_NONE
                 rhs = float(0.0)
+                theta = float(0.0)
                 lam_limit = hinge_limit_lambda[j]
                 # a limit row where the limit is violated or its summed multiplier still pushes (then an equality:
                 # it may pull the hinge back to the limit as long as the sum keeps pushing)
-                if hard and (lam_limit > 0.0 or (lam_limit == 0.0 and theta < hinge_lower[j])):
+                if hard and (lam_limit > 0.0 or (lam_limit == 0.0 and below)):
                     kind = ANGLE_LOWER
+                    theta = hinge_angle_of(qp, qc, fp, fc, axis)
                     rhs = hinge_lower[j] - theta
-                elif hard and (lam_limit < 0.0 or theta > hinge_upper[j]):
+                elif hard and (lam_limit < 0.0 or above):
                     kind = ANGLE_UPPER
+                    theta = hinge_angle_of(qp, qc, fp, fc, axis)
                     rhs = hinge_upper[j] - theta
                 elif hinge_servo_ke[j] > 0.0:
                     kind = ANGLE_SERVO
+                    theta = hinge_angle_of(qp, qc, fp, fc, axis)
                     target = wp.clamp(hinge_target[j], hinge_lower[j], hinge_upper[j])
                     alpha = 1.0 / (hinge_servo_ke[j] * dt * dt)
                     rhs = target - theta - alpha * hinge_lambda[j]

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import warp as wp
 
 from .. import added_mass
@@ -96,6 +97,12 @@ class Solver:
             # each block's envelope start: topology, computed once here rather than every step in the kernel
             first = direct_kernels.envelope_first(parent, child, order) if nhc else [0]
             self._block_first = wp.array(first, dtype=wp.int32, device=d)
+            # cos and sin of each limit's half, (lower, upper), clamped to [-pi, pi] (what a hinge angle can be): the
+            # solve tells a crossed limit from the half angle's sine and cosine without an atan2
+            lo = np.clip(model.hinge_lower.numpy().astype(np.float64), -math.pi, math.pi) / 2.0
+            hi = np.clip(model.hinge_upper.numpy().astype(np.float64), -math.pi, math.pi) / 2.0
+            half = np.stack([np.cos(lo), np.sin(lo), np.cos(hi), np.sin(hi)], axis=-1).reshape(-1, 4)
+            self._limit_half = wp.array(half if len(half) else np.zeros((1, 4)), dtype=wp.vec4, device=d)
             self._hinge_kind = wp.zeros(nh, dtype=wp.int32, device=d)
             self._hinge_factored = wp.zeros(nh, dtype=wp.int32, device=d)
             # per-copy scratch, one slot per copy; on the CPU a launch runs its threads (copies) one after another,
@@ -182,8 +189,8 @@ class Solver:
                 kernel, mass6 = direct_kernels.solve_hinges_direct_mass6, self.inverse_mass6
             inputs.insert(6, mass6)
             c = self.config
-            inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier, *sizes, c.newton_iterations,
-                       float(c.newton_tolerance), self._scratch_slots]
+            inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier, self._limit_half, *sizes,
+                       c.newton_iterations, float(c.newton_tolerance), self._scratch_slots]
             scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_move, self._block_matrix,
                        self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
             outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate, state_out.hinge_multiplier]
