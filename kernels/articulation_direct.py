@@ -9,9 +9,10 @@ until every residual is at float32 rounding (``newton_tolerance``) or ``newton_i
 step's start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a block Cholesky
 factor (one 6x6 block per hinge, ``block6``) within each block row's envelope, the hinges in
 :func:`elimination_order` (reverse Cuthill-McKee), which makes the fish's chain and the frog's tree a band two hinges
-wide: linear in the hinges, as Baraff 1996. The velocity update is the Gauss-Seidel one
-(``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Rationale and measurements:
-``docs/design/throughput.md``, "A direct hinge solve".
+wide: linear in the hinges, as Baraff 1996. The iterations start from the last step's hinge-point and axis
+multipliers (``State.hinge_multiplier``) unless an angle row of the copy was active then. The velocity update is
+the Gauss-Seidel one (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Rationale and measurements:
+``docs/design/throughput.md``, "A direct hinge solve" and "0.7.0".
 """
 
 import warp as wp
