@@ -71,14 +71,16 @@ def eval_added_mass_forces(
     and the velocity ``v`` relative to the (uniform, steady) current, the force ``-w x (A v) + A (w x v)`` and the
     torque ``-w x (D w) - v x (A v)`` (the last is Munk's moment)."""
     b = wp.tid()
-    R = wp.quat_to_matrix(wp.transform_get_rotation(body_q[b]))
-    A = R * body_added_mass[b] * wp.transpose(R)
-    D = R * body_added_inertia[b] * wp.transpose(R)
+    rot = wp.transform_get_rotation(body_q[b])
+    A = body_added_mass[b]
+    D = body_added_inertia[b]
     w = wp.spatial_top(body_qd[b])
     v = wp.spatial_bottom(body_qd[b]) - current
-    p = A * v
-    force = A * wp.cross(w, v) - wp.cross(w, p)
-    torque = -wp.cross(w, D * w) - wp.cross(v, p)
+    # R A R^T x as R (A (R^T x)): matrix-vector products only (Warp's mat33 * mat33 sums with fmaf, a library call
+    # on its CPU target; docs/design/throughput.md, "0.7.0")
+    p = wp.quat_rotate(rot, A * wp.quat_rotate_inv(rot, v))
+    force = wp.quat_rotate(rot, A * wp.quat_rotate_inv(rot, wp.cross(w, v))) - wp.cross(w, p)
+    torque = -wp.cross(w, wp.quat_rotate(rot, D * wp.quat_rotate_inv(rot, w))) - wp.cross(v, p)
     body_f[b] = body_f[b] + wp.spatial_vector(torque, force)
 
 
@@ -97,8 +99,8 @@ def eval_added_mass_explicit(
     ``-(A, D) (qd - qd_prev) / dt`` (world frame). Unstable once the added mass exceeds the body's own (the
     acceleration's error is multiplied by ``-A / m`` every step); used by its demonstration only."""
     b = wp.tid()
-    R = wp.quat_to_matrix(wp.transform_get_rotation(body_q[b]))
+    rot = wp.transform_get_rotation(body_q[b])
     a = (body_qd[b] - body_qd_prev[b]) / dt
-    force = -(R * body_added_mass[b] * wp.transpose(R)) * wp.spatial_bottom(a)
-    torque = -(R * body_added_inertia[b] * wp.transpose(R)) * wp.spatial_top(a)
+    force = -wp.quat_rotate(rot, body_added_mass[b] * wp.quat_rotate_inv(rot, wp.spatial_bottom(a)))
+    torque = -wp.quat_rotate(rot, body_added_inertia[b] * wp.quat_rotate_inv(rot, wp.spatial_top(a)))
     body_f[b] = body_f[b] + wp.spatial_vector(torque, force)
