@@ -234,6 +234,21 @@ def test_frog_extensor_alone_unfolds_a_folded_leg(output, joint, device):
         assert q2[j] < math.radians(45.0), f"{output}: {joint}_{s} still at {math.degrees(q2[j]):.0f} deg"
 
 
+def test_hinge_angles_are_a_new_array_each_call(device):
+    """A caller that keeps the angles of each step keeps each step's (``numpy()`` on the CPU is a view of a buffer
+    the next call overwrites)."""
+    a = Animat(load_scene("plate_fish"), device=device)
+    w = a.world
+    w.set_commands(np.ones((1, 3)))
+    first = w.hinge_angles()
+    kept = first.copy()
+    for _ in range(20):
+        w.step(a.scene.simulation.dt)
+    second = w.hinge_angles()
+    assert not np.array_equal(second, kept)  # the fish moved
+    assert np.array_equal(first, kept)  # and the first call's array did not
+
+
 def test_replicated_copies_move_like_a_single_copy(device):
     scene = load_scene("plate_fish")
     one = Animat(scene, copies=1, device=device)

@@ -147,9 +147,10 @@ class World:
         self.next_state.clear_history()
 
     def hinge_angles(self) -> np.ndarray:
-        """Hinge angles of the current state, shape [copies, hinges_per_copy], rad."""
+        """Hinge angles of the current state, shape [copies, hinges_per_copy], rad (a new array: on the CPU
+        ``numpy()`` is a view of the buffer the next call overwrites)."""
         eval_hinge_angles(self.model, self.state.body_q, self.hinge_q)
-        return self.hinge_q.numpy()[: self.model.hinge_count].reshape(self.copies, -1)
+        return self.hinge_q.numpy()[: self.model.hinge_count].reshape(self.copies, -1).copy()
 
     def com_positions(self) -> np.ndarray:
         """World centre of mass of every body, shape [copies, bodies_per_copy, 3], m."""
