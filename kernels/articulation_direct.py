@@ -30,7 +30,7 @@ from .block6 import (
     mul6_nt_lower,
     mul6_nt_tril,
 )
-from .joints import hinge_angle_of
+from .joints import angle_of_half, hinge_half_angle
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
 wp.set_module_options({"enable_backward": False})
@@ -154,6 +154,27 @@ def mirror_lower(A: wp.spatial_matrix):
             if j > i:
                 B[i, j] = A[j, i]
     return B
+
+
+@wp.func
+def add_moves(
+    move_p: wp.spatial_matrix,
+    move_c: wp.spatial_matrix,
+    lam: wp.spatial_vector,
+    bp: int,
+    bc: int,
+    # outputs
+    body_dx: wp.array(dtype=wp.vec3),
+    body_dphi: wp.array(dtype=wp.vec3),
+):
+    """Adds the moves of a hinge's multipliers ``lam`` (its unit moves ``W G^T`` on the parent and the child times
+    ``lam``) to the two bodies' corrections."""
+    mp = matvec6(move_p, lam)
+    mc = matvec6(move_c, lam)
+    body_dx[bp] = body_dx[bp] + wp.spatial_bottom(mp)
+    body_dphi[bp] = body_dphi[bp] + wp.spatial_top(mp)
+    body_dx[bc] = body_dx[bc] + wp.spatial_bottom(mc)
+    body_dphi[bc] = body_dphi[bc] + wp.spatial_top(mc)
 
 
 def _direct_solver(added_mass: bool, mass6: bool = False):
@@ -314,14 +335,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             lam[5] = 0.0
             hinge_multiplier[j] = lam
             o = 2 * (v0 + h)
-            mp = matvec6(block_move[o], lam)
-            mc = matvec6(block_move[o + 1], lam)
-            bp = hinge_parent[j]
-            bc = hinge_child[j]
-            body_dx[bp] = body_dx[bp] + wp.spatial_bottom(mp)
-            body_dphi[bp] = body_dphi[bp] + wp.spatial_top(mp)
-            body_dx[bc] = body_dx[bc] + wp.spatial_bottom(mc)
-            body_dphi[bc] = body_dphi[bc] + wp.spatial_top(mc)
+            add_moves(block_move[o], block_move[o + 1], lam, hinge_parent[j], hinge_child[j], body_dx, body_dphi)
 
         for it in range(newton_iterations + 1):
             # each body's iterate (the start turned and moved by the corrections so far: its centre of mass and
@@ -356,9 +370,9 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 # theta / 2's sine and cosine up to one positive factor, the cosine made >= 0 (the same rotation):
                 # theta < lower where sin(theta / 2 - lower / 2) < 0, so the angle itself (an atan2) is taken
                 # only for an active angle row
-                q_rel = wp.quat_inverse(qp * fp) * (qc * fc)
-                hs = wp.dot(wp.vec3(q_rel[0], q_rel[1], q_rel[2]), axis)
-                hc = q_rel[3]
+                s_half, c_half = hinge_half_angle(qp, qc, fp, fc, axis)
+                hs = s_half
+                hc = c_half
                 if hc < 0.0:
                     hs = -hs
                     hc = -hc
@@ -374,15 +388,15 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 # it may pull the hinge back to the limit as long as the sum keeps pushing)
                 if hard and (lam_limit > 0.0 or (lam_limit == 0.0 and below)):
                     kind = ANGLE_LOWER
-                    theta = hinge_angle_of(qp, qc, fp, fc, axis)
+                    theta = angle_of_half(s_half, c_half)
                     rhs = hinge_lower[j] - theta
                 elif hard and (lam_limit < 0.0 or above):
                     kind = ANGLE_UPPER
-                    theta = hinge_angle_of(qp, qc, fp, fc, axis)
+                    theta = angle_of_half(s_half, c_half)
                     rhs = hinge_upper[j] - theta
                 elif hinge_servo_ke[j] > 0.0:
                     kind = ANGLE_SERVO
-                    theta = hinge_angle_of(qp, qc, fp, fc, axis)
+                    theta = angle_of_half(s_half, c_half)
                     target = wp.clamp(hinge_target[j], hinge_lower[j], hinge_upper[j])
                     alpha = 1.0 / (hinge_servo_ke[j] * dt * dt)
                     rhs = target - theta - alpha * hinge_lambda[j]
@@ -491,8 +505,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 if kind == ANGLE_NONE:
                     lam[5] = 0.0
                 o = 2 * (v0 + h)
-                mp = matvec6(block_move[o], lam)
-                mc = matvec6(block_move[o + 1], lam)
+                add_moves(block_move[o], block_move[o + 1], lam, bp, bc, body_dx, body_dphi)
                 # summed over the step; the sixth entry 1 once the angle row has been active in it
                 summed = hinge_multiplier[j] + lam
                 active = wp.where(kind == ANGLE_NONE or kind == ANGLE_RELEASE, 0.0, 1.0)
@@ -504,10 +517,6 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                     hinge_limit_lambda[j] = hinge_limit_lambda[j] + lam[5]
                 elif kind == ANGLE_RELEASE:
                     hinge_limit_lambda[j] = 0.0
-                body_dx[bp] = body_dx[bp] + wp.spatial_bottom(mp)
-                body_dphi[bp] = body_dphi[bp] + wp.spatial_top(mp)
-                body_dx[bc] = body_dx[bc] + wp.spatial_bottom(mc)
-                body_dphi[bc] = body_dphi[bc] + wp.spatial_top(mc)
 
         # the poses (the last iterate, whose residuals ended the iterations) and the XPBD velocity update, as the
         # Gauss-Seidel projection's

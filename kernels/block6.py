@@ -221,7 +221,7 @@ def matvec6_t(A: wp.spatial_matrix, x: wp.spatial_vector):
 def rotated_sym6(R: wp.mat33, A: wp.spatial_matrix):
     """``R6 A R6^T`` for a symmetric ``A`` and ``R6 = diag(R, R)`` (a body-frame 6x6 in the world frame), symmetric
     as rounded. Plain multiplies and adds: Warp's ``mat33 * mat33`` sums with ``fmaf``, a library call on a CPU
-    target without FMA instructions, and took twice as long (docs/design/throughput.md, "0.6.1")."""
+    target without FMA instructions, and took twice as long (docs/design/throughput.md, "0.7.0")."""
     T = wp.spatial_matrix()  # A R6^T
     for i in range(6):
         for j in range(6):

@@ -9,18 +9,31 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.func
-def hinge_angle_of(q_parent: wp.quat, q_child: wp.quat, frame_p: wp.quat, frame_c: wp.quat, axis: wp.vec3):
-    """Signed angle (rad, in (-pi, pi]) about ``axis`` (hinge frame) of the child's hinge frame relative to the
-    parent's, from the bodies' rotations and the rotations of the hinge frames in them."""
+def hinge_half_angle(q_parent: wp.quat, q_child: wp.quat, frame_p: wp.quat, frame_c: wp.quat, axis: wp.vec3):
+    """The sine and cosine of half the hinge angle up to one positive factor: the relative rotation's component
+    along ``axis`` (hinge frame) and its scalar part."""
     q_rel = wp.quat_inverse(q_parent * frame_p) * (q_child * frame_c)
-    s = wp.dot(wp.vec3(q_rel[0], q_rel[1], q_rel[2]), axis)
-    angle = 2.0 * wp.atan2(s, q_rel[3])
+    return wp.dot(wp.vec3(q_rel[0], q_rel[1], q_rel[2]), axis), q_rel[3]
+
+
+@wp.func
+def angle_of_half(s: float, c: float):
+    """The signed angle (rad, in (-pi, pi]) whose half has the sine and cosine ``(s, c)`` up to a positive factor."""
+    angle = 2.0 * wp.atan2(s, c)
     # the quaternion double cover
     if angle > wp.pi:
         angle = angle - 2.0 * wp.pi
     if angle <= -wp.pi:
         angle = angle + 2.0 * wp.pi
     return angle
+
+
+@wp.func
+def hinge_angle_of(q_parent: wp.quat, q_child: wp.quat, frame_p: wp.quat, frame_c: wp.quat, axis: wp.vec3):
+    """Signed angle (rad, in (-pi, pi]) about ``axis`` (hinge frame) of the child's hinge frame relative to the
+    parent's, from the bodies' rotations and the rotations of the hinge frames in them."""
+    s, c = hinge_half_angle(q_parent, q_child, frame_p, frame_c, axis)
+    return angle_of_half(s, c)
 
 
 @wp.func

@@ -495,37 +495,36 @@ def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False):
             w = -0.5 * wp.spatial_vector(
                 jac_aa * omega + jac_al * vel, wp.transpose(jac_al) * omega + jac_ll * vel
             )
-        for t in range(body_tri_start[b], wp.where(planar, body_tri_start[b], body_tri_start[b + 1])):
-            if wp.static(planar_only):
-                continue
-            v0 = tri_vertex[t, 0] - com
-            v1 = tri_vertex[t, 1] - com
-            v2 = tri_vertex[t, 2] - com
-            if wp.static(exact):
-                w = w + triangle_wrench_exact(
-                    v0, v1, v2, tri_normal[t], tri_area[t], vel, omega, up_b, depth, rho, gravity, c_w, c_lin,
-                    c_skin, has_surface, buoyancy_mode,
-                )
-            else:
-                w = w + triangle_wrench_centroid(
-                    v0, v1, v2, tri_centroid[t] - com, tri_normal[t], tri_area[t], vel, omega, up_b, depth, rho,
-                    gravity, c_w, c_lin, c_skin, has_surface, buoyancy_mode,
-                )
-            if wp.static(jacobian):
+        if wp.static(not planar_only):  # the general path, not compiled into the planar-only kernel
+            for t in range(body_tri_start[b], wp.where(planar, body_tri_start[b], body_tri_start[b + 1])):
+                v0 = tri_vertex[t, 0] - com
+                v1 = tri_vertex[t, 1] - com
+                v2 = tri_vertex[t, 2] - com
                 if wp.static(exact):
-                    a0, a1, a2 = drag_moments_exact(
-                        v0, v1, v2, tri_normal[t], tri_area[t], vel, omega, up_b, depth, k_quad, c_lin, has_surface
+                    w = w + triangle_wrench_exact(
+                        v0, v1, v2, tri_normal[t], tri_area[t], vel, omega, up_b, depth, rho, gravity, c_w, c_lin,
+                        c_skin, has_surface, buoyancy_mode,
                     )
                 else:
-                    a0, a1, a2 = drag_moments_centroid(
-                        v0, v1, v2, tri_centroid[t] - com, tri_normal[t], tri_area[t], vel, omega, up_b, depth,
-                        k_quad, c_lin, has_surface,
+                    w = w + triangle_wrench_centroid(
+                        v0, v1, v2, tri_centroid[t] - com, tri_normal[t], tri_area[t], vel, omega, up_b, depth, rho,
+                        gravity, c_w, c_lin, c_skin, has_surface, buoyancy_mode,
                     )
-                if a0 != 0.0:
-                    b_aa, b_al, b_ll = face_blocks(a0, a1, a2, tri_normal[t])
-                    jac_aa = jac_aa + b_aa
-                    jac_al = jac_al + b_al
-                    jac_ll = jac_ll + b_ll
+                if wp.static(jacobian):
+                    if wp.static(exact):
+                        a0, a1, a2 = drag_moments_exact(
+                            v0, v1, v2, tri_normal[t], tri_area[t], vel, omega, up_b, depth, k_quad, c_lin, has_surface
+                        )
+                    else:
+                        a0, a1, a2 = drag_moments_centroid(
+                            v0, v1, v2, tri_centroid[t] - com, tri_normal[t], tri_area[t], vel, omega, up_b, depth,
+                            k_quad, c_lin, has_surface,
+                        )
+                    if a0 != 0.0:
+                        b_aa, b_al, b_ll = face_blocks(a0, a1, a2, tri_normal[t])
+                        jac_aa = jac_aa + b_aa
+                        jac_al = jac_al + b_al
+                        jac_ll = jac_ll + b_ll
         if wp.static(jacobian):
             body_drag_jac[b] = assemble_jacobian(jac_aa, jac_al, jac_ll)
 
