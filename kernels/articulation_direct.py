@@ -1,18 +1,18 @@
 """Hinge constraints of each animat projected jointly (a direct solve), one thread per copy.
 
 The opt-in alternative to :mod:`.articulation`'s Gauss-Seidel projection (``SolverConfig(solver="direct")``,
-``[simulation] joint_solver = "direct"``). Per copy and physics step, chord-Newton iterations on all the copy's
-hinge rows at once (per hinge: 3 rows hinge points coincide, 2 rows axes aligned, at most 1 angle row: a hard limit
-where violated, an inequality whose multiplier never pulls (released at most once a step), else the servo of XPBD
-compliance ``1 / (ke dt^2)``), each solving ``(J W J^T + alpha) dlambda = -C - alpha lambda`` exactly, until every
-residual is at float32 rounding (``newton_tolerance``) or ``newton_iterations`` are done. ``J`` is the step's
-start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a block Cholesky factor
-(one 6x6 block per hinge, ``block6``) within each block row's envelope, the hinges in :func:`elimination_order`
-(reverse Cuthill-McKee), which makes the fish's chain and the frog's tree a band two hinges wide: linear in the
-hinges, as Baraff 1996. The iterations start from the last two steps' hinge-point and axis multipliers extrapolated
-(``State.hinge_multiplier``, ``_prev``) unless an angle row was active. The velocity update is the Gauss-Seidel one
-(``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Measurements: ``docs/design/throughput.md``, "A
-direct hinge solve", "0.7.0", "0.7.1".
+``[simulation] joint_solver = "direct"``), with its inputs and outputs. Per copy and physics step, chord-Newton
+iterations on all the copy's hinge rows at once (per hinge: 3 rows hinge points coincide, 2 rows axes aligned, at
+most 1 angle row: a hard limit where violated, an inequality whose multiplier never pulls, else the compliant servo
+with XPBD compliance ``1 / (ke dt^2)``), each solving ``(J W J^T + alpha) dlambda = -C - alpha lambda`` exactly,
+until every residual is at float32 rounding (``newton_tolerance``) or ``newton_iterations`` are done. ``J`` is the
+step's start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a block Cholesky
+factor (one 6x6 block per hinge, ``block6``) within each block row's envelope, the hinges in
+:func:`elimination_order` (reverse Cuthill-McKee), which makes the fish's chain and the frog's tree a band two hinges
+wide: linear in the hinges, as Baraff 1996. The iterations start from the last two steps' hinge-point and axis
+multipliers extrapolated (``State.hinge_multiplier``, ``_prev``) unless an angle row was active. The velocity update is
+the Gauss-Seidel one (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Rationale and measurements:
+``docs/design/throughput.md``, "A direct hinge solve" and "0.7.0".
 """
 
 import warp as wp
@@ -37,10 +37,7 @@ wp.set_module_options({"enable_backward": False})
 
 #: Angle-row kinds (``hinge_kind``): none; the lower or upper hard limit (compliance 0); the servo (compliance
 #: ``1 / (ke dt^2)``); a limit released this iteration (its multiplier summed over the step would pull: the row is
-#: out of the system and its summed multiplier taken back, the other rows solved for that move). A limit is released
-#: at most once a step (``hinge_released``: 1 once released; 2 or 3 where it was violated again and then would have
-#: been released again: it holds as the lower or upper limit to the step's end, even pulling): releasing every
-#: pulling limit each time cycled between two sets of active limits when a frog hit several at once.
+#: out of the system and its summed multiplier taken back, the other rows solved for that move).
 ANGLE_NONE = wp.constant(0)
 ANGLE_LOWER = wp.constant(1)
 ANGLE_UPPER = wp.constant(2)
@@ -218,7 +215,6 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         hinge_limit_lambda: wp.array(dtype=float),
         hinge_kind: wp.array(dtype=wp.int32),
         hinge_factored: wp.array(dtype=wp.int32),
-        hinge_released: wp.array(dtype=wp.int32),
         block_jac: wp.array(dtype=wp.spatial_matrix),
         block_move: wp.array(dtype=wp.spatial_matrix),
         block_matrix: wp.array(dtype=wp.spatial_matrix),
@@ -268,7 +264,6 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             hinge_lambda[j] = 0.0
             hinge_limit_lambda[j] = 0.0
             hinge_factored[j] = -1  # nothing factored yet
-            hinge_released[j] = 0
             q0p = wp.transform_get_rotation(body_q_prev[bp])
             q0c = wp.transform_get_rotation(body_q_prev[bc])
             rp = wp.quat_rotate(q0p, wp.transform_get_translation(hinge_X_p[j]) - body_com[bp])
@@ -399,13 +394,12 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 theta = float(0.0)
                 lam_limit = hinge_limit_lambda[j]
                 # a limit row where the limit is violated or its summed multiplier still pushes (then an equality:
-                # it may pull the hinge back to the limit as long as the sum keeps pushing), or where it is held
-                held = hinge_released[j]  # 2, 3: a lower, upper limit held to the step's end
-                if hard and (held == 2 or (held < 2 and (lam_limit > 0.0 or (lam_limit == 0.0 and below)))):
+                # it may pull the hinge back to the limit as long as the sum keeps pushing)
+                if hard and (lam_limit > 0.0 or (lam_limit == 0.0 and below)):
                     kind = ANGLE_LOWER
                     theta = angle_of_half(s_half, c_half)
                     rhs = hinge_lower[j] - theta
-                elif hard and (held == 3 or (held < 2 and (lam_limit < 0.0 or above))):
+                elif hard and (lam_limit < 0.0 or above):
                     kind = ANGLE_UPPER
                     theta = angle_of_half(s_half, c_half)
                     rhs = hinge_upper[j] - theta
@@ -481,12 +475,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                     j = h0 + hinge_order[h]
                     kind = hinge_kind[j]
                     total = hinge_limit_lambda[j] + block_sol[v0 + h][5]
-                    pulls = (kind == ANGLE_LOWER and total < 0.0) or (kind == ANGLE_UPPER and total > 0.0)
-                    # released at most once a step: a limit released, violated again and pulling again holds
-                    if pulls and hinge_released[j] != 0:
-                        hinge_released[j] = wp.where(kind == ANGLE_LOWER, 2, 3)
-                    elif pulls:
-                        hinge_released[j] = 1
+                    if (kind == ANGLE_LOWER and total < 0.0) or (kind == ANGLE_UPPER and total > 0.0):
                         dropped = 1
                         lam_limit = hinge_limit_lambda[j]
                         own = block_rhs[v0 + h]

@@ -105,7 +105,6 @@ class Solver:
             self._limit_half = wp.array(half if len(half) else np.zeros((1, 4)), dtype=wp.vec4, device=d)
             self._hinge_kind = wp.zeros(nh, dtype=wp.int32, device=d)
             self._hinge_factored = wp.zeros(nh, dtype=wp.int32, device=d)
-            self._hinge_released = wp.zeros(nh, dtype=wp.int32, device=d)
             # per-copy scratch, one slot per copy; on the CPU a launch runs its threads (copies) one after another,
             # so one slot serves them all and stays in cache (docs/design/throughput.md, "0.6.0")
             self._scratch_slots = 1 if wp.get_device(d).is_cpu else model.copies
@@ -193,8 +192,8 @@ class Solver:
             inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier,
                        state_in.hinge_multiplier_prev, self._limit_half, *sizes,
                        c.newton_iterations, float(c.newton_tolerance), self._scratch_slots]
-            scratch = [self._hinge_kind, self._hinge_factored, self._hinge_released, self._block_jac, self._block_move,
-                       self._block_matrix, self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
+            scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_move, self._block_matrix,
+                       self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
             outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate, state_out.hinge_multiplier,
                        state_out.hinge_multiplier_prev]
         else:
