@@ -1,18 +1,18 @@
 """Hinge constraints of each animat projected jointly (a direct solve), one thread per copy.
 
 The opt-in alternative to :mod:`.articulation`'s Gauss-Seidel projection (``SolverConfig(solver="direct")``,
-``[simulation] joint_solver = "direct"``), with its inputs and outputs. Per copy and physics step, chord-Newton
-iterations on all the copy's hinge rows at once (per hinge: 3 rows hinge points coincide, 2 rows axes aligned, at
-most 1 angle row: a hard limit where violated, an inequality whose multiplier never pulls, else the compliant servo
-with XPBD compliance ``1 / (ke dt^2)``), each solving ``(J W J^T + alpha) dlambda = -C - alpha lambda`` exactly,
-until every residual is at float32 rounding (``newton_tolerance``) or ``newton_iterations`` are done. ``J`` is the
-step's start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a block Cholesky
-factor (one 6x6 block per hinge, ``block6``) within each block row's envelope, the hinges in
-:func:`elimination_order` (reverse Cuthill-McKee), which makes the fish's chain and the frog's tree a band two hinges
-wide: linear in the hinges, as Baraff 1996. The iterations start from the last two steps' hinge-point and axis
-multipliers extrapolated (``State.hinge_multiplier``, ``_prev``) unless an angle row was active. The velocity update is
-the Gauss-Seidel one (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Rationale and measurements:
-``docs/design/throughput.md``, "A direct hinge solve" and "0.7.0".
+``[simulation] joint_solver = "direct"``). Per copy and physics step, chord-Newton iterations on all the copy's
+hinge rows at once (per hinge: 3 rows hinge points coincide, 2 rows axes aligned, at most 1 angle row: a hard limit
+where violated, an inequality whose multiplier never pulls (released one at a time), else the servo of XPBD
+compliance ``1 / (ke dt^2)``), each solving ``(J W J^T + alpha) dlambda = -C - alpha lambda`` exactly, until every
+residual is at float32 rounding (``newton_tolerance``) or ``newton_iterations`` are done. ``J`` is the step's
+start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a block Cholesky factor
+(one 6x6 block per hinge, ``block6``) within each block row's envelope, the hinges in :func:`elimination_order`
+(reverse Cuthill-McKee), which makes the fish's chain and the frog's tree a band two hinges wide: linear in the
+hinges, as Baraff 1996. The iterations start from the last two steps' hinge-point and axis multipliers extrapolated
+(``State.hinge_multiplier``, ``_prev``) unless an angle row was active. The velocity update is the Gauss-Seidel one
+(``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Measurements: ``docs/design/throughput.md``, "A
+direct hinge solve", "0.7.0", "0.7.1".
 """
 
 import warp as wp
@@ -37,7 +37,9 @@ wp.set_module_options({"enable_backward": False})
 
 #: Angle-row kinds (``hinge_kind``): none; the lower or upper hard limit (compliance 0); the servo (compliance
 #: ``1 / (ke dt^2)``); a limit released this iteration (its multiplier summed over the step would pull: the row is
-#: out of the system and its summed multiplier taken back, the other rows solved for that move).
+#: out of the system and its summed multiplier taken back, the other rows solved for that move). Limits are released
+#: one at a time, the one that would pull most first: all at once cycled between two sets of active limits where a
+#: frog hit several in one step.
 ANGLE_NONE = wp.constant(0)
 ANGLE_LOWER = wp.constant(1)
 ANGLE_UPPER = wp.constant(2)
@@ -470,12 +472,21 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                     block_sol[v0 + h] = x
                     for g in range(block_first[h], h):
                         block_sol[v0 + g] = block_sol[v0 + g] - matvec6_t(block_factor[m0 + h * nh + g], x)
+                # one at a time, the one that would pull most (all at once cycled between two sets of active
+                # limits where a frog hit several at once)
                 dropped = int(0)
+                pull = float(0.0)
+                first = int(-1)
                 for h in range(nh):
                     j = h0 + hinge_order[h]
                     kind = hinge_kind[j]
                     total = hinge_limit_lambda[j] + block_sol[v0 + h][5]
-                    if (kind == ANGLE_LOWER and total < 0.0) or (kind == ANGLE_UPPER and total > 0.0):
+                    if (kind == ANGLE_LOWER and -total > pull) or (kind == ANGLE_UPPER and total > pull):
+                        pull = wp.abs(total)
+                        first = h
+                for h in range(nh):
+                    j = h0 + hinge_order[h]
+                    if h == first:
                         dropped = 1
                         lam_limit = hinge_limit_lambda[j]
                         own = block_rhs[v0 + h]

@@ -272,3 +272,29 @@ def test_the_solver_config_refuses_an_unknown_projection():
         physics.SolverConfig(solver="jacobi")
     with pytest.raises(ValueError, match="newton_iterations"):
         physics.SolverConfig(solver="direct", newton_iterations=0)
+
+
+def test_the_frogs_end_stops_hold_when_several_are_hit_at_once(device):
+    """Frogs driven by random commands (uniform in [0, 1], a new one every control step) hit several leg limits in
+    one step (a hip at its upper limit with the knee and ankle at their lower ones); every step ends with each hinge
+    within its limits, to rounding.
+
+    Releasing every limit row whose multiplier would pull at once cycled there between two sets of active limits
+    until the iterations ran out (0.4.x-0.7.0: this test's worst step ended 0.048 rad past a limit, another seed's
+    0.015); the solve now releases one at a time, the one that would pull most."""
+    scene = load_scene("frog")
+    dt = scene.simulation.dt
+    w = Animat(scene, copies=48, device=device).world
+    lower = w.model.hinge_lower.numpy().reshape(w.copies, -1)
+    upper = w.model.hinge_upper.numpy().reshape(w.copies, -1)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for k in range(round(0.6 / dt)):
+        if k % scene.simulation.substeps == 0:
+            w.set_commands(rng.uniform(0.0, 1.0, (w.copies, w.control.command_count)).astype(np.float32))
+        w.step(dt)
+        angle = w.hinge_angles()
+        worst = max(worst, float(np.max(np.maximum(lower - angle, angle - upper))))
+    # measured 3.6e-7 rad: the solve's tolerance (1e-7 relative to 1 + |theta|) at a 150-degree limit; 1e-5 leaves
+    # room for rounding, where a cycle leaves centiradians
+    assert worst < 1e-5, worst
