@@ -9,10 +9,10 @@ residual is at float32 rounding (``newton_tolerance``) or ``newton_iterations`` 
 start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a block Cholesky factor
 (one 6x6 block per hinge, ``block6``) within each block row's envelope, the hinges in :func:`elimination_order`
 (reverse Cuthill-McKee), which makes the fish's chain and the frog's tree a band two hinges wide: linear in the
-hinges, as Baraff 1996. The iterations start from the last two steps' hinge-point and axis multipliers extrapolated
-(``State.hinge_multiplier``, ``_prev``) unless an angle row was active. The velocity update is the Gauss-Seidel one
-(``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Measurements: ``docs/design/throughput.md``, "A
-direct hinge solve", "0.7.0", "0.7.1".
+hinges, as Baraff 1996. The iterations start from the last step's hinge-point and axis multipliers
+(``State.hinge_multiplier``) unless an angle row of the copy was active then. The velocity update is the
+Gauss-Seidel one (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Measurements:
+``docs/design/throughput.md``, "A direct hinge solve", "0.7.0", "0.7.1".
 """
 
 import warp as wp
@@ -204,7 +204,6 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         hinge_order: wp.array(dtype=wp.int32),
         block_first: wp.array(dtype=wp.int32),
         hinge_multiplier_start: wp.array(dtype=wp.spatial_vector),
-        hinge_multiplier_before: wp.array(dtype=wp.spatial_vector),
         hinge_limit_half: wp.array(dtype=wp.vec4),
         hinges_per_copy: int,
         bodies_per_copy: int,
@@ -234,7 +233,6 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         body_qd_last: wp.array(dtype=wp.spatial_vector),
         body_iterate: wp.array(dtype=wp.transform),
         hinge_multiplier: wp.array(dtype=wp.spatial_vector),
-        hinge_multiplier_prev: wp.array(dtype=wp.spatial_vector),
     ):
         n = wp.tid()
         nh = hinges_per_copy
@@ -325,24 +323,17 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                     A = mirror_lower(A)
                 block_matrix[m0 + h * nh + g] = A
 
-        # the first guess: the last two steps' hinge-point and axis multipliers extrapolated linearly (the last
-        # step's alone where an angle row was active in the one before), moved as the corrections below; none where
-        # an angle row ended the last step active in the copy (an end stop, a servo: the rows' set may change, and
-        # the equality rows' multipliers carried part of its push) or one is not finite (a copy that failed)
+        # the first guess: the last step's hinge-point and axis multipliers, moved as the corrections below, unless
+        # an angle row ended that step active in the copy (an end stop, a servo: the rows' set may change, and the
+        # equality rows' multipliers carried part of its push) or one is not finite (a copy that failed)
         warm = float(1.0)
-        trend = float(1.0)
         for h in range(nh):
             lam = hinge_multiplier_start[h0 + h]
-            before = hinge_multiplier_before[h0 + h]
             if lam[5] != 0.0 or not wp.isfinite(wp.dot(lam, lam)):
                 warm = 0.0
-            if before[5] != 0.0 or not wp.isfinite(wp.dot(before, before)):
-                trend = 0.0
         for h in range(nh):
             j = h0 + hinge_order[h]
-            last = hinge_multiplier_start[j]
-            hinge_multiplier_prev[j] = last
-            lam = warm * (last + trend * (last - hinge_multiplier_before[j]))
+            lam = warm * hinge_multiplier_start[j]
             lam[5] = 0.0
             hinge_multiplier[j] = lam
             o = 2 * (v0 + h)

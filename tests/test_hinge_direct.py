@@ -134,10 +134,9 @@ def test_a_joint_pushed_into_its_hard_limit_stays_within_it(device):
 
 
 def test_the_warm_start_moves_only_rounding_and_lives_in_the_state(device):
-    """Each step's solve starts from the last two steps' multipliers extrapolated (``State.hinge_multiplier`` and
-    ``hinge_multiplier_prev``): fish stepped so swim as fish whose multipliers are zeroed before every step, to
-    rounding; the state carries them (the older one is the newer one of the step before), ``assign`` copies them,
-    ``clear_history`` forgets them, and an end stop's hinge is flagged (no warm start after it)."""
+    """Each step's solve starts from the last step's multipliers (``State.hinge_multiplier``): fish stepped so swim
+    as fish whose multipliers are zeroed before every step, to rounding; the state carries them, ``assign`` copies
+    them, ``clear_history`` forgets them, and an end stop's hinge is flagged (no warm start after it)."""
     scene = load_scene("plate_fish")
     dt = scene.simulation.dt
     final, worlds = {}, {}
@@ -149,11 +148,7 @@ def test_the_warm_start_moves_only_rounding_and_lives_in_the_state(device):
                 w.set_commands((0.5 + 0.4 * np.sin(phase)).astype(np.float32))
             if mode == "cold":
                 w.state.hinge_multiplier.zero_()
-                w.state.hinge_multiplier_prev.zero_()
-            before = w.state.hinge_multiplier.numpy()
             w.step(dt)
-            if mode == "warm":
-                assert np.array_equal(w.state.hinge_multiplier_prev.numpy(), before)
         final[mode], worlds[mode] = w.state.body_q.numpy(), w
     # each solve stops at float32 rounding (newton_tolerance 1e-7) from either start; over 2 s the swims carry that
     # apart by 4.3e-6 (measured; positions up to 0.76 m), where a wrong first guess that still converged would not
@@ -163,13 +158,10 @@ def test_the_warm_start_moves_only_rounding_and_lives_in_the_state(device):
     lam = state.hinge_multiplier.numpy()
     assert np.isfinite(lam).all() and np.abs(lam[:, :2]).max() > 0.0 and np.isin(lam[:, 5], (0.0, 1.0)).all()
     other = worlds["cold"].state
-    lam_prev = state.hinge_multiplier_prev.numpy()
-    assert np.abs(lam_prev[:, :2]).max() > 0.0 and not np.array_equal(lam_prev, lam)
     other.assign(state)
     assert np.array_equal(other.hinge_multiplier.numpy(), lam)
-    assert np.array_equal(other.hinge_multiplier_prev.numpy(), lam_prev)
     state.clear_history()
-    assert not state.hinge_multiplier.numpy().any() and not state.hinge_multiplier_prev.numpy().any()
+    assert not state.hinge_multiplier.numpy().any()
 
     from tests.test_sim import _two_plate_chain
 

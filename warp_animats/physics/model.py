@@ -181,7 +181,6 @@ class Model:
             body_qd_prev=wp.zeros(n, dtype=wp.spatial_vector, device=d),
             body_qd_last=wp.zeros(n, dtype=wp.spatial_vector, device=d),
             hinge_multiplier=wp.zeros(max(self.hinge_count, 1), dtype=wp.spatial_vector, device=d),
-            hinge_multiplier_prev=wp.zeros(max(self.hinge_count, 1), dtype=wp.spatial_vector, device=d),
         )
 
     def control(self, command_count: int = 0, *, zero_order_hold: bool = False) -> Control:

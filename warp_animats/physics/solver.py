@@ -189,13 +189,11 @@ class Solver:
                 kernel, mass6 = direct_kernels.solve_hinges_direct_mass6, self.inverse_mass6
             inputs.insert(6, mass6)
             c = self.config
-            inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier,
-                       state_in.hinge_multiplier_prev, self._limit_half, *sizes,
+            inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier, self._limit_half, *sizes,
                        c.newton_iterations, float(c.newton_tolerance), self._scratch_slots]
             scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_move, self._block_matrix,
                        self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
-            outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate, state_out.hinge_multiplier,
-                       state_out.hinge_multiplier_prev]
+            outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate, state_out.hinge_multiplier]
         else:
             kernel = articulation_kernels.solve_hinges_added_mass if added else articulation_kernels.solve_hinges
             inputs += [*sizes, self.config.iterations]

@@ -3,9 +3,8 @@
 A state carries, besides the pose and twist, the twist history that the step's second-order force velocity needs
 (``kernels/articulation.py::eval_force_velocity``): the twist the step that made it started from and the twist it
 wrote. A twist changed from outside (a reset, a frozen copy) no longer equals ``body_qd_last``, and the next step
-then evaluates its forces at the twist as it is. It also carries the hinge multipliers of that step and the one
-before, the direct solve's first guess (which moves only its iterations' count and rounding). :meth:`State.assign`
-copies all of it.
+then evaluates its forces at the twist as it is. It also carries the hinge multipliers of that step, the direct
+solve's first guess (which moves only its iterations' count and rounding). :meth:`State.assign` copies all of it.
 """
 
 from __future__ import annotations
@@ -33,9 +32,6 @@ class State:
             for the axes) and 1 in the sixth where its angle row (an end stop, a servo) was active in that step,
             else 0, spatial_vector [max(H, 1)]. The next direct solve starts from them where no angle row of the
             copy was active.
-        hinge_multiplier_prev: The ``hinge_multiplier`` of the state that step started from (one step older),
-            spatial_vector [max(H, 1)]; with it the next direct solve extrapolates its first guess linearly where
-            no angle row of the copy was active in either step.
     """
 
     body_q: wp.array
@@ -44,7 +40,6 @@ class State:
     body_qd_prev: wp.array
     body_qd_last: wp.array
     hinge_multiplier: wp.array
-    hinge_multiplier_prev: wp.array
 
     def clear_history(self) -> None:
         """Forgets the twist history (the next step evaluates its forces at the state's twist) and the hinge
@@ -52,7 +47,6 @@ class State:
         self.body_qd_prev.zero_()
         self.body_qd_last.zero_()
         self.hinge_multiplier.zero_()
-        self.hinge_multiplier_prev.zero_()
 
     def assign(self, other: State) -> None:
         """Copies ``other``'s pose, twist, twist history and hinge multipliers into this state (its arrays keep
@@ -62,7 +56,6 @@ class State:
         wp.copy(self.body_qd_prev, other.body_qd_prev)
         wp.copy(self.body_qd_last, other.body_qd_last)
         wp.copy(self.hinge_multiplier, other.hinge_multiplier)
-        wp.copy(self.hinge_multiplier_prev, other.hinge_multiplier_prev)
 
 
 @dataclass
