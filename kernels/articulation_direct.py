@@ -465,44 +465,41 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                         block_sol[v0 + g] = block_sol[v0 + g] - matvec6_t(block_factor[m0 + h * nh + g], x)
                 # one at a time, the one that would pull most (all at once cycled between two sets of active
                 # limits where a frog hit several at once)
-                dropped = int(0)
                 pull = float(0.0)
-                first = int(-1)
-                for h in range(nh):
-                    j = h0 + hinge_order[h]
-                    kind = hinge_kind[j]
-                    total = hinge_limit_lambda[j] + block_sol[v0 + h][5]
+                h = int(-1)
+                for hh in range(nh):
+                    kind = hinge_kind[h0 + hinge_order[hh]]
+                    total = hinge_limit_lambda[h0 + hinge_order[hh]] + block_sol[v0 + hh][5]
                     if (kind == ANGLE_LOWER and -total > pull) or (kind == ANGLE_UPPER and total > pull):
                         pull = wp.abs(total)
-                        first = h
-                for h in range(nh):
+                        h = hh
+                dropped = int(h >= 0)
+                if h >= 0:
                     j = h0 + hinge_order[h]
-                    if h == first:
-                        dropped = 1
-                        lam_limit = hinge_limit_lambda[j]
-                        own = block_rhs[v0 + h]
-                        if lam_limit == 0.0:
-                            hinge_kind[j] = ANGLE_NONE
-                            own[5] = 0.0
-                            block_rhs[v0 + h] = own
-                        else:  # the others solved for the move of taking the sum back: rhs_o -= A_or (-lam)
-                            hinge_kind[j] = ANGLE_RELEASE
-                            own[5] = -lam_limit
-                            block_rhs[v0 + h] = own
-                            for g in range(nh):
-                                lo = wp.min(g, h)
-                                hi = wp.max(g, h)
-                                if lo >= block_first[hi]:  # within the envelope (zero there where nothing shared)
-                                    A = block_matrix[m0 + hi * nh + lo]
-                                    on = matrix_kind(hinge_kind[h0 + hinge_order[g]]) != 0
-                                    rg = block_rhs[v0 + g]
-                                    for k in range(6):
-                                        if k < 5 or on:
-                                            a_or = A[k, 5]
-                                            if g < h:
-                                                a_or = A[5, k]
-                                            rg[k] = rg[k] + a_or * lam_limit
-                                    block_rhs[v0 + g] = rg
+                    lam_limit = hinge_limit_lambda[j]
+                    own = block_rhs[v0 + h]
+                    if lam_limit == 0.0:
+                        hinge_kind[j] = ANGLE_NONE
+                        own[5] = 0.0
+                        block_rhs[v0 + h] = own
+                    else:  # the others solved for the move of taking the sum back: rhs_o -= A_or (-lam)
+                        hinge_kind[j] = ANGLE_RELEASE
+                        own[5] = -lam_limit
+                        block_rhs[v0 + h] = own
+                        for g in range(nh):
+                            lo = wp.min(g, h)
+                            hi = wp.max(g, h)
+                            if lo >= block_first[hi]:  # within the envelope (zero there where nothing shared)
+                                A = block_matrix[m0 + hi * nh + lo]
+                                on = matrix_kind(hinge_kind[h0 + hinge_order[g]]) != 0
+                                rg = block_rhs[v0 + g]
+                                for k in range(6):
+                                    if k < 5 or on:
+                                        a_or = A[k, 5]
+                                        if g < h:
+                                            a_or = A[5, k]
+                                        rg[k] = rg[k] + a_or * lam_limit
+                                block_rhs[v0 + g] = rg
                 if dropped == 0:
                     break
 
