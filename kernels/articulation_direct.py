@@ -1,18 +1,18 @@
 """Hinge constraints of each animat projected jointly (a direct solve), one thread per copy.
 
 The opt-in alternative to :mod:`.articulation`'s Gauss-Seidel projection (``SolverConfig(solver="direct")``,
-``[simulation] joint_solver = "direct"``). Per copy and physics step, chord-Newton iterations on all the copy's
-hinge rows at once (per hinge: 3 rows hinge points coincide, 2 rows axes aligned, at most 1 angle row: a hard limit
-where violated, an inequality whose multiplier never pulls (released one at a time), else the servo of XPBD
-compliance ``1 / (ke dt^2)``), each solving ``(J W J^T + alpha) dlambda = -C - alpha lambda`` exactly, until every
-residual is at float32 rounding (``newton_tolerance``) or ``newton_iterations`` are done. ``J`` is the step's
-start's (SHAKE), so the matrix is factored once a step (again when an angle row switches): a block Cholesky factor
-(one 6x6 block per hinge, ``block6``) within each block row's envelope, the hinges in :func:`elimination_order`
-(reverse Cuthill-McKee), which makes the fish's chain and the frog's tree a band two hinges wide: linear in the
-hinges, as Baraff 1996. The iterations start from the last step's hinge-point and axis multipliers
-(``State.hinge_multiplier``) unless an angle row of the copy was active then. The velocity update is the
-Gauss-Seidel one (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Measurements:
-``docs/design/throughput.md``, "A direct hinge solve", "0.7.0", "0.7.1".
+``[simulation] joint_solver = "direct"``). Per copy and physics step, Newton iterations on all the copy's hinge rows
+at once (per hinge: 3 rows hinge points coincide, 2 rows axes aligned, at most 1 angle row: a hard limit where
+violated, an inequality whose multiplier never pulls (released one at a time), else the servo of XPBD compliance
+``1 / (ke dt^2)``), each solving ``(J W J^T + alpha) dlambda = -C - alpha lambda`` exactly, until every residual is
+at float32 rounding (``newton_tolerance``) or ``newton_iterations`` are done. ``J`` is the step's start's (SHAKE's
+chord: factored once a step, again when an angle row switches) or, where the chord stalls after
+``newton_relinearize_after`` iterations, the iterate's (Newton's). The factor: block Cholesky (6x6 blocks, ``block6``)
+within each block row's envelope, the hinges in :func:`elimination_order` (reverse Cuthill-McKee): the fish's chain
+and the frog's tree are a band two hinges wide, linear in the hinges (Baraff 1996). The first guess is the last
+step's hinge-point and axis multipliers unless an angle row was active or the Jacobian re-evaluated then. Velocities
+as Gauss-Seidel's (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Measurements:
+``docs/design/throughput.md``, "A direct hinge solve", "0.7.0", "0.7.1", "0.7.2".
 """
 
 import warp as wp
@@ -30,6 +30,16 @@ from .block6 import (
     mul6_nt_lower,
     mul6_nt_tril,
 )
+from .direct_rows import (
+    add_jac_times_moves,
+    add_moves,
+    masked_block,
+    mirror_lower,
+    normal_to,
+    spatial_inverse_mass,
+    turn_differential,
+    unit_moves,
+)
 from .joints import angle_of_half, hinge_half_angle
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
@@ -45,6 +55,9 @@ ANGLE_LOWER = wp.constant(1)
 ANGLE_UPPER = wp.constant(2)
 ANGLE_SERVO = wp.constant(3)
 ANGLE_RELEASE = wp.constant(4)
+#: The chord stalls where an iteration leaves the largest residual above this share of the one before (a chord at
+#: the step's start shrinks it about 10x an iteration; where bodies turn by most of a radian in a step, 0.5-1x).
+RELINEARIZE_STALL = wp.constant(0.3)
 
 
 def elimination_order(parent: list, child: list) -> list:
@@ -85,100 +98,6 @@ def matrix_kind(kind: int):
     return m
 
 
-@wp.func
-def normal_to(a: wp.vec3):
-    """A unit vector normal to the unit vector ``a``: ``a`` crossed with the world axis least aligned with it."""
-    e = wp.vec3(1.0, 0.0, 0.0)
-    if wp.abs(a[1]) < wp.abs(a[0]) and wp.abs(a[1]) <= wp.abs(a[2]):
-        e = wp.vec3(0.0, 1.0, 0.0)
-    elif wp.abs(a[2]) < wp.abs(a[0]) and wp.abs(a[2]) < wp.abs(a[1]):
-        e = wp.vec3(0.0, 0.0, 1.0)
-    return wp.normalize(wp.cross(a, e))
-
-
-@wp.func
-def masked_block(A: wp.spatial_matrix, row_on: bool, col_on: bool):
-    """``A`` with its angle row (row 5) zeroed unless ``row_on`` and its angle column unless ``col_on``: a hinge
-    whose angle row is out of the system couples through it with nothing."""
-    M = A
-    for i in range(6):
-        if not row_on:
-            M[5, i] = 0.0
-        if not col_on:
-            M[i, 5] = 0.0
-    return M
-
-
-@wp.func
-def spatial_inverse_mass(inv_inertia_w: wp.mat33, inv_mass_w: wp.mat33):
-    """The 6x6 inverse mass ``diag(inv_inertia_w, inv_mass_w)`` (rows and columns angular then linear)."""
-    W = wp.spatial_matrix()
-    for i in range(3):
-        for j in range(3):
-            W[i, j] = inv_inertia_w[i, j]
-            W[i + 3, j + 3] = inv_mass_w[i, j]
-    return W
-
-
-@wp.func
-def unit_moves(W: wp.spatial_matrix, G: wp.spatial_matrix, s: float):
-    """``W G^T`` for ``G = [[X, s 1], [N, 0]]`` (one body's rows of a hinge; ``X`` and ``N`` read from ``G``'s
-    first three columns), element by element: the body's (angular, linear) moves of a unit multiplier on each
-    row."""
-    M = wp.spatial_matrix()
-    for i in range(6):
-        for j in range(3):
-            M[i, j] = (W[i, 0] * G[j, 0] + W[i, 1] * G[j, 1] + W[i, 2] * G[j, 2]) + s * W[i, j + 3]
-            M[i, j + 3] = W[i, 0] * G[j + 3, 0] + W[i, 1] * G[j + 3, 1] + W[i, 2] * G[j + 3, 2]
-    return M
-
-
-@wp.func
-def add_jac_times_moves(A: wp.spatial_matrix, G: wp.spatial_matrix, s: float, K: wp.spatial_matrix, lower: bool):
-    """``A + G K`` for ``G = [[X, s 1], [N, 0]]`` (as :func:`unit_moves` reads it): one shared body's part of a
-    block of ``J W J^T``; with ``lower`` only the lower triangle (a diagonal block: symmetric, mirrored after)."""
-    B = A
-    for i in range(3):
-        for j in range(6):
-            if j <= i or not lower:
-                B[i, j] = B[i, j] + ((G[i, 0] * K[0, j] + G[i, 1] * K[1, j] + G[i, 2] * K[2, j]) + s * K[i + 3, j])
-            if j <= i + 3 or not lower:
-                B[i + 3, j] = B[i + 3, j] + (G[i + 3, 0] * K[0, j] + G[i + 3, 1] * K[1, j] + G[i + 3, 2] * K[2, j])
-    return B
-
-
-@wp.func
-def mirror_lower(A: wp.spatial_matrix):
-    """``A`` with its upper triangle set to its lower one's transpose."""
-    B = A
-    for i in range(6):
-        for j in range(6):
-            if j > i:
-                B[i, j] = A[j, i]
-    return B
-
-
-@wp.func
-def add_moves(
-    move_p: wp.spatial_matrix,
-    move_c: wp.spatial_matrix,
-    lam: wp.spatial_vector,
-    bp: int,
-    bc: int,
-    # outputs
-    body_dx: wp.array(dtype=wp.vec3),
-    body_dphi: wp.array(dtype=wp.vec3),
-):
-    """Adds the moves of a hinge's multipliers ``lam`` (its unit moves ``W G^T`` on the parent and the child times
-    ``lam``) to the two bodies' corrections."""
-    mp = matvec6(move_p, lam)
-    mc = matvec6(move_c, lam)
-    body_dx[bp] = body_dx[bp] + wp.spatial_bottom(mp)
-    body_dphi[bp] = body_dphi[bp] + wp.spatial_top(mp)
-    body_dx[bc] = body_dx[bc] + wp.spatial_bottom(mc)
-    body_dphi[bc] = body_dphi[bc] + wp.spatial_top(mc)
-
-
 def _direct_solver(added_mass: bool, mass6: bool = False):
     """``solve_hinges_direct`` (scalar inverse masses), with ``added_mass`` ``solve_hinges_direct_added_mass``, with
     ``mass6`` ``solve_hinges_direct_mass6`` (each body's world-frame 6x6 inverse mass ``body_inv_mass6``)."""
@@ -209,6 +128,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         bodies_per_copy: int,
         newton_iterations: int,
         newton_tolerance: float,
+        relinearize_after: int,
         scratch_slots: int,
         dt: float,
         # outputs
@@ -217,6 +137,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         hinge_kind: wp.array(dtype=wp.int32),
         hinge_factored: wp.array(dtype=wp.int32),
         block_jac: wp.array(dtype=wp.spatial_matrix),
+        block_axes: wp.array(dtype=wp.mat33),
         block_move: wp.array(dtype=wp.spatial_matrix),
         block_matrix: wp.array(dtype=wp.spatial_matrix),
         block_factor: wp.array(dtype=wp.spatial_matrix),
@@ -255,91 +176,125 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             if wp.static(added_mass and not mass6):
                 body_inv_mass_w[b] = inv_inertia_world(q0, body_eff_inv_mass[b])
 
-        # each block's rows' Jacobians at the step's start, G (rows: 3 hinge points, 2 axes, the angle; columns:
-        # angular then linear), on the parent and the child, and the moves of unit multipliers, W G^T
-        for h in range(nh):
-            j = h0 + hinge_order[h]
-            bp = hinge_parent[j]
-            bc = hinge_child[j]
-            hinge_lambda[j] = 0.0
-            hinge_limit_lambda[j] = 0.0
-            hinge_factored[j] = -1  # nothing factored yet
-            q0p = wp.transform_get_rotation(body_q_prev[bp])
-            q0c = wp.transform_get_rotation(body_q_prev[bc])
-            rp = wp.quat_rotate(q0p, wp.transform_get_translation(hinge_X_p[j]) - body_com[bp])
-            rc = wp.quat_rotate(q0c, wp.transform_get_translation(hinge_X_c[j]) - body_com[bc])
-            a0 = wp.quat_rotate(q0p * wp.transform_get_rotation(hinge_X_p[j]), hinge_axis[j])
-            n1 = normal_to(a0)
-            n2 = wp.cross(a0, n1)
-            # G = [[X, s 1], [N, 0]]: hinge points (C = P_c - P_p; dP = dx + dphi x r: X = s [r]x, s = -1 on the
-            # parent, +1 on the child); axes (C = n . (a_c x a_p), n normal to the axis; dC = n . (dphi_p - dphi_c))
-            # and the angle (dtheta = a . (dphi_c - dphi_p)): N's rows n1, n2, -a on the parent, their negatives on
-            # the child
-            Xp = wp.skew(rp)
-            Xc = -wp.skew(rc)
-            Np = wp.mat33(n1[0], n1[1], n1[2], n2[0], n2[1], n2[2], -a0[0], -a0[1], -a0[2])
-            Nc = -Np
-            eye = wp.identity(n=3, dtype=float)
-            zero = wp.mat33(0.0)
-            Wp = wp.spatial_matrix()
-            Wc = wp.spatial_matrix()
-            if wp.static(mass6):
-                Wp = body_inv_mass6[bp]
-                Wc = body_inv_mass6[bc]
-            elif wp.static(added_mass):
-                Wp = spatial_inverse_mass(body_inv_inertia_w[bp], body_inv_mass_w[bp])
-                Wc = spatial_inverse_mass(body_inv_inertia_w[bc], body_inv_mass_w[bc])
-            else:
-                Wp = spatial_inverse_mass(body_inv_inertia_w[bp], wp.diag(wp.vec3(body_inv_mass[bp])))
-                Wc = spatial_inverse_mass(body_inv_inertia_w[bc], wp.diag(wp.vec3(body_inv_mass[bc])))
-            o = 2 * (v0 + h)
-            Gp = from_blocks6(Xp, -eye, Np, zero)
-            Gc = from_blocks6(Xc, eye, Nc, zero)
-            block_jac[o] = Gp
-            block_jac[o + 1] = Gc
-            block_move[o] = unit_moves(Wp, Gp, -1.0)
-            block_move[o + 1] = unit_moves(Wc, Gc, 1.0)
-        # J W J^T by blocks within the envelope (every angle row in; the factorization masks the ones out)
-        for h in range(nh):
-            jh = h0 + hinge_order[h]
-            oh = 2 * (v0 + h)
-            for g in range(block_first[h], h + 1):
-                jg = h0 + hinge_order[g]
-                og = 2 * (v0 + g)
-                A = wp.spatial_matrix()
-                for sh in range(2):
-                    bh = hinge_parent[jh]
-                    sign = -1.0
-                    if sh == 1:
-                        bh = hinge_child[jh]
-                        sign = 1.0
-                    for sg in range(2):
-                        bg = hinge_parent[jg]
-                        if sg == 1:
-                            bg = hinge_child[jg]
-                        if bh == bg:
-                            A = add_jac_times_moves(A, block_jac[oh + sh], sign, block_move[og + sg], g == h)
-                if g == h:
-                    A = mirror_lower(A)
-                block_matrix[m0 + h * nh + g] = A
-
-        # the first guess: the last step's hinge-point and axis multipliers, moved as the corrections below, unless
-        # an angle row ended that step active in the copy (an end stop, a servo: the rows' set may change, and the
-        # equality rows' multipliers carried part of its push) or one is not finite (a copy that failed)
-        warm = float(1.0)
-        for h in range(nh):
-            lam = hinge_multiplier_start[h0 + h]
-            if lam[5] != 0.0 or not wp.isfinite(wp.dot(lam, lam)):
-                warm = 0.0
-        for h in range(nh):
-            j = h0 + hinge_order[h]
-            lam = warm * hinge_multiplier_start[j]
-            lam[5] = 0.0
-            hinge_multiplier[j] = lam
-            o = 2 * (v0 + h)
-            add_moves(block_move[o], block_move[o + 1], lam, hinge_parent[j], hinge_child[j], body_dx, body_dphi)
-
+        worst_last = float(0.0)  # the residuals' largest at the last iterate and at the one before
+        worst_before = float(0.0)
+        relinearized = int(0)  # whether this iteration's Jacobian is the iterate's; frozen once that did not help
+        frozen = int(0)
         for it in range(newton_iterations + 1):
+            # the rows' Jacobians G (rows: 3 hinge points, 2 axes, the angle; columns: angular then linear) on the
+            # parent and the child and the moves of unit multipliers, W G^T: the step's start's, or, from iteration
+            # ``relinearize_after`` on while the chord stalls, the iterate's with respect to the corrections (dphi,
+            # dx) as Newton's (turned's differential in the angular columns), frozen once one made the residual grow
+            if relinearized != 0 and worst_last > worst_before:
+                frozen = 1
+            relinearize = it == 0
+            if frozen == 0 and it >= relinearize_after and it < newton_iterations:
+                relinearize = worst_last > RELINEARIZE_STALL * worst_before
+            relinearized = wp.where(relinearize and it > 0, 1, 0)
+            if relinearize:
+                for h in range(nh):
+                    j = h0 + hinge_order[h]
+                    bp = hinge_parent[j]
+                    bc = hinge_child[j]
+                    hinge_factored[j] = -1  # nothing factored yet
+                    q0p = wp.transform_get_rotation(body_q_prev[bp])
+                    q0c = wp.transform_get_rotation(body_q_prev[bc])
+                    Tp = wp.identity(n=3, dtype=float)
+                    Tc = Tp
+                    if it == 0:
+                        hinge_lambda[j] = 0.0
+                        hinge_limit_lambda[j] = 0.0
+                    else:  # the summed multipliers then act along other rows: no first guess for the next step
+                        summed = hinge_multiplier[j]
+                        summed[5] = 1.0
+                        hinge_multiplier[j] = summed
+                        phip = wp.spatial_top(body_qd[bp]) * dt + body_dphi[bp]
+                        phic = wp.spatial_top(body_qd[bc]) * dt + body_dphi[bc]
+                        q0p = turned(q0p, phip)
+                        q0c = turned(q0c, phic)
+                        Tp = turn_differential(phip)
+                        Tc = turn_differential(phic)
+                    rp = wp.quat_rotate(q0p, wp.transform_get_translation(hinge_X_p[j]) - body_com[bp])
+                    rc = wp.quat_rotate(q0c, wp.transform_get_translation(hinge_X_c[j]) - body_com[bc])
+                    a0 = wp.quat_rotate(q0p * wp.transform_get_rotation(hinge_X_p[j]), hinge_axis[j])
+                    n1 = normal_to(a0)
+                    n2 = wp.cross(a0, n1)
+                    # G = [[X, s 1], [N, 0]]: hinge points (C = P_c - P_p; dP = dx + dphi x r: X = s [r]x, s = -1 on
+                    # the parent, +1 on the child); axes (C = n . (a_c x a_p), n normal to the axis; dC = n . (dphi_p
+                    # - dphi_c)) and the angle (dtheta = a . (dphi_c - dphi_p)): N's rows n1, n2, -a on the parent,
+                    # their negatives on the child; at an iterate the angular columns times turned's differential
+                    Xp = wp.skew(rp)
+                    Xc = -wp.skew(rc)
+                    Np = wp.mat33(n1[0], n1[1], n1[2], n2[0], n2[1], n2[2], -a0[0], -a0[1], -a0[2])
+                    block_axes[v0 + h] = Np
+                    Nc = -Np
+                    if it > 0:
+                        Xp = Xp * Tp
+                        Np = Np * Tp
+                        Xc = Xc * Tc
+                        Nc = Nc * Tc
+                    eye = wp.identity(n=3, dtype=float)
+                    zero = wp.mat33(0.0)
+                    Wp = wp.spatial_matrix()
+                    Wc = wp.spatial_matrix()
+                    if wp.static(mass6):
+                        Wp = body_inv_mass6[bp]
+                        Wc = body_inv_mass6[bc]
+                    elif wp.static(added_mass):
+                        Wp = spatial_inverse_mass(body_inv_inertia_w[bp], body_inv_mass_w[bp])
+                        Wc = spatial_inverse_mass(body_inv_inertia_w[bc], body_inv_mass_w[bc])
+                    else:
+                        Wp = spatial_inverse_mass(body_inv_inertia_w[bp], wp.diag(wp.vec3(body_inv_mass[bp])))
+                        Wc = spatial_inverse_mass(body_inv_inertia_w[bc], wp.diag(wp.vec3(body_inv_mass[bc])))
+                    o = 2 * (v0 + h)
+                    Gp = from_blocks6(Xp, -eye, Np, zero)
+                    Gc = from_blocks6(Xc, eye, Nc, zero)
+                    block_jac[o] = Gp
+                    block_jac[o + 1] = Gc
+                    block_move[o] = unit_moves(Wp, Gp, -1.0)
+                    block_move[o + 1] = unit_moves(Wc, Gc, 1.0)
+                # J W J^T by blocks within the envelope (every angle row in; the factorization masks the ones out)
+                for h in range(nh):
+                    jh = h0 + hinge_order[h]
+                    oh = 2 * (v0 + h)
+                    for g in range(block_first[h], h + 1):
+                        jg = h0 + hinge_order[g]
+                        og = 2 * (v0 + g)
+                        A = wp.spatial_matrix()
+                        for sh in range(2):
+                            bh = hinge_parent[jh]
+                            sign = -1.0
+                            if sh == 1:
+                                bh = hinge_child[jh]
+                                sign = 1.0
+                            for sg in range(2):
+                                bg = hinge_parent[jg]
+                                if sg == 1:
+                                    bg = hinge_child[jg]
+                                if bh == bg:
+                                    A = add_jac_times_moves(A, block_jac[oh + sh], sign, block_move[og + sg], g == h)
+                        if g == h:
+                            A = mirror_lower(A)
+                        block_matrix[m0 + h * nh + g] = A
+            # the first guess (iteration 0): the last step's hinge-point and axis multipliers, moved as the
+            # corrections below, unless an angle row ended that step active in the copy (an end stop, a servo: the
+            # rows' set may change, and the equality rows' multipliers carried part of its push) or one is not
+            # finite (a copy that failed)
+            if it == 0:
+                warm = float(1.0)
+                for h in range(nh):
+                    lam = hinge_multiplier_start[h0 + h]
+                    if lam[5] != 0.0 or not wp.isfinite(wp.dot(lam, lam)):
+                        warm = 0.0
+                for h in range(nh):
+                    j = h0 + hinge_order[h]
+                    lam = warm * hinge_multiplier_start[j]
+                    lam[5] = 0.0
+                    hinge_multiplier[j] = lam
+                    o = 2 * (v0 + h)
+                    bp = hinge_parent[j]
+                    add_moves(block_move[o], block_move[o + 1], lam, bp, hinge_child[j], body_dx, body_dphi)
+
             # each body's iterate (the start turned and moved by the corrections so far: its centre of mass and
             # rotation), once for its hinges and the final poses
             for k in range(bodies_per_copy):
@@ -366,9 +321,9 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 fc = wp.transform_get_rotation(hinge_X_c[j])
                 axis = hinge_axis[j]
                 cr = wp.cross(wp.quat_rotate(qc * fc, axis), wp.quat_rotate(qp * fp, axis))
-                Gp = block_jac[2 * (v0 + h)]
-                r3 = -(Gp[3, 0] * cr[0] + Gp[3, 1] * cr[1] + Gp[3, 2] * cr[2])
-                r4 = -(Gp[4, 0] * cr[0] + Gp[4, 1] * cr[1] + Gp[4, 2] * cr[2])
+                Np = block_axes[v0 + h]
+                r3 = -(Np[0, 0] * cr[0] + Np[0, 1] * cr[1] + Np[0, 2] * cr[2])
+                r4 = -(Np[1, 0] * cr[0] + Np[1, 1] * cr[1] + Np[1, 2] * cr[2])
                 # theta / 2's sine and cosine up to one positive factor, the cosine made >= 0 (the same rotation):
                 # theta < lower where sin(theta / 2 - lower / 2) < 0, so the angle itself (an atan2) is taken
                 # only for an active angle row
@@ -409,6 +364,8 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 # the angle row's relative to 1 + |theta| (its rounding: 1.2e-7 rad at a 90-degree limit)
                 worst = wp.max(worst, wp.abs(rhs) / (1.0 + wp.abs(theta)))
                 worst = wp.max(worst, wp.max(wp.abs(r3), wp.abs(r4)))
+            worst_before = worst_last
+            worst_last = worst
             if worst <= newton_tolerance or it == newton_iterations:
                 break
 

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+import warp as wp
+from warp_animats.kernels import direct_rows
 
 from tests.test_physics_step import _world_trajectory
 from tests.test_scene import _expect, fish_data  # noqa: F401 (a fixture)
@@ -50,20 +52,31 @@ def _kick(world, seed=7, spin=6.0, speed=0.3):
     world.state.body_qd.assign(qd.astype(np.float32))
 
 
+def _rotate_all(q, v):
+    """Each vector ``v[i]`` rotated by the unit quaternion ``q[i]`` (x, y, z, w)."""
+    t = 2.0 * np.cross(q[:, :3], v)
+    return v + q[:, 3:4] * t + np.cross(q[:, :3], t)
+
+
+def _qmul_all(a, b):
+    """The quaternion products ``a[i] b[i]`` (x, y, z, w)."""
+    u, w = a[:, :3], a[:, 3:4]
+    x, y = b[:, :3], b[:, 3:4]
+    return np.concatenate([w * x + y * u + np.cross(u, x), w * y - np.sum(u * x, axis=1, keepdims=True)], axis=1)
+
+
 def _residuals(world):
     """The largest hinge-point gap (m) and axis misalignment (|a_p x a_c|) over the model's hinges."""
     m = world.model
     q = world.state.body_q.numpy().astype(np.float64)
-    par, ch = m.hinge_parent.numpy(), m.hinge_child.numpy()
-    xp, xc, axis = m.hinge_X_p.numpy(), m.hinge_X_c.numpy(), m.hinge_axis.numpy()
-    gap = axes = 0.0
-    for j in range(m.hinge_count):
-        p, c = q[par[j]], q[ch[j]]
-        gap = max(gap, np.linalg.norm(p[:3] + rotate(p[3:], xp[j, :3]) - c[:3] - rotate(c[3:], xc[j, :3])))
-        ap = rotate(qmul(p[3:], xp[j, 3:]), axis[j])
-        ac = rotate(qmul(c[3:], xc[j, 3:]), axis[j])
-        axes = max(axes, np.linalg.norm(np.cross(ap, ac)))
-    return gap, axes
+    p, c = q[m.hinge_parent.numpy()], q[m.hinge_child.numpy()]
+    xp, xc = m.hinge_X_p.numpy().astype(np.float64), m.hinge_X_c.numpy().astype(np.float64)
+    axis = m.hinge_axis.numpy().astype(np.float64)
+    d = p[:, :3] + _rotate_all(p[:, 3:], xp[:, :3]) - c[:, :3] - _rotate_all(c[:, 3:], xc[:, :3])
+    gap = np.linalg.norm(d, axis=1)
+    ap = _rotate_all(_qmul_all(p[:, 3:], xp[:, 3:]), axis)
+    ac = _rotate_all(_qmul_all(c[:, 3:], xc[:, 3:]), axis)
+    return float(gap.max()), float(np.linalg.norm(np.cross(ap, ac), axis=1).max())
 
 
 @pytest.mark.parametrize("scene", ["plate_fish", "frog"])
@@ -290,3 +303,63 @@ def test_the_frogs_end_stops_hold_when_several_are_hit_at_once(device):
     # measured 3.6e-7 rad: the solve's tolerance (1e-7 relative to 1 + |theta|) at a 150-degree limit; 1e-5 leaves
     # room for rounding, where a cycle leaves centiradians
     assert worst < 1e-5, worst
+
+
+@pytest.mark.parametrize("scene, seed", [("plate_fish", 1), ("frog", 2)])
+def test_bang_bang_commands_end_every_step_with_the_hinges_closed(scene, seed, device):
+    """Animats driven by bang-bang commands (each 0 or 1, a new one every control step, as evolved swims are) turn
+    their lightest bodies by most of a radian in a step; every step still ends with each hinge closed and within its
+    limits, to rounding.
+
+    There the chord iterations (the step's start's Jacobian) shrink the residual by only 0.5-1x an iteration: with 8
+    of them (0.7.1) 1 % of the fish's copy-steps ended with a residual above 1e-5 and some past a limit by 0.1 rad;
+    the solve now re-evaluates the Jacobian at the iterate where the chord stalls (Newton's)."""
+    sc = load_scene(scene)
+    dt = sc.simulation.dt
+    w = Animat(sc, copies=64, device=device).world
+    lower = w.model.hinge_lower.numpy().reshape(w.copies, -1)
+    upper = w.model.hinge_upper.numpy().reshape(w.copies, -1)
+    rng = np.random.default_rng(seed)
+    gap = axes = past = 0.0
+    for k in range(round(0.5 / dt)):
+        if k % sc.simulation.substeps == 0:
+            w.set_commands(rng.integers(0, 2, (w.copies, w.control.command_count)).astype(np.float32))
+        w.step(dt)
+        angle = w.hinge_angles()
+        past = max(past, float(np.max(np.maximum(lower - angle, angle - upper))))
+        g, a = _residuals(w)
+        gap, axes = max(gap, g), max(axes, a)
+    # the solve stops at 1e-7 relative (float32 rounding of positions about 1 m from the origin and of angles up to
+    # 150 degrees); 1e-5 leaves room for rounding, where an unconverged step leaves 1e-4 to 1e-1
+    assert gap < 1e-5 and axes < 1e-5 and past < 1e-5, (gap, axes, past)
+
+
+@wp.kernel
+def _turn_differentials(phi: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.mat33)):
+    i = wp.tid()
+    out[i] = direct_rows.turn_differential(phi[i])
+
+
+def test_the_turn_differential_is_the_rotation_updates_derivative(device):
+    """``turn_differential(phi)`` is the derivative of the rotation ``turned(q0, phi)`` (world frame) in ``phi``:
+    central differences of the update (float64, here) agree with it at turns up to 3 rad."""
+    rng = np.random.default_rng(5)
+    phis = rng.normal(0.0, 1.0, (16, 3)) * np.linspace(0.0, 3.0, 16)[:, None]
+    out = wp.zeros(16, dtype=wp.mat33, device=device)
+    wp.launch(_turn_differentials, dim=16, inputs=[wp.array(phis.astype(np.float32), dtype=wp.vec3, device=device)],
+              outputs=[out], device=device)
+    q0 = np.array([0.2, -0.4, 0.1, 0.9]) / np.linalg.norm([0.2, -0.4, 0.1, 0.9])
+
+    def turned(phi):  # kernels/articulation.py's turned: normalize([phi / 2, 1] q0)
+        q = qmul(np.array([*(0.5 * phi), 1.0]), q0)
+        return q / np.linalg.norm(q)
+
+    eps = 1e-6
+    for phi, T in zip(phis, out.numpy()):
+        numeric = np.zeros((3, 3))
+        for k in range(3):
+            d = np.eye(3)[k] * eps
+            rel = qmul(turned(phi + d), np.array([*-turned(phi - d)[:3], turned(phi - d)[3]]))
+            numeric[:, k] = 2.0 * rel[:3] * np.sign(rel[3]) / (2.0 * eps)  # the small turn's rotation vector
+        # float32 T against float64 differences: 1e-6 of entries of order 1
+        assert np.abs(T - numeric).max() < 1e-5, (phi, T, numeric)

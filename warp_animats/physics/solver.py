@@ -39,6 +39,9 @@ class SolverConfig:
         solver: The hinge projection: ``"gauss_seidel"`` (default) or ``"direct"`` (all hinges of a copy solved
             jointly, ``newton_iterations`` times a step; docs/design/throughput.md, "A direct hinge solve").
         newton_iterations: The most Newton iterations of the direct solve per step (``solver="direct"`` only).
+        newton_relinearize_after: Chord iterations (the step's start's Jacobian) after which a direct solve whose
+            residual stalls re-evaluates the Jacobian at each iterate (Newton's), until that makes it grow
+            (``solver="direct"`` only; docs/design/throughput.md, "0.7.2").
         newton_tolerance: The direct solve stops iterating once every hinge's residual is below this: its
             hinge-point gap relative to ``1 + |P|`` (``P``: the parent's hinge point, m), its axes' misalignment
             (rad) and its angle row's residual relative to ``1 + |theta|`` (rad): float32 rounds them so.
@@ -46,11 +49,12 @@ class SolverConfig:
 
     iterations: int = 4
     solver: str = "gauss_seidel"
-    newton_iterations: int = 8
+    newton_iterations: int = 32
+    newton_relinearize_after: int = 8
     newton_tolerance: float = 1e-7
 
     def __post_init__(self):
-        for name in ("iterations", "newton_iterations"):
+        for name in ("iterations", "newton_iterations", "newton_relinearize_after"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"SolverConfig.{name} must be a positive integer, got {value!r}")
@@ -110,6 +114,7 @@ class Solver:
             self._scratch_slots = 1 if wp.get_device(d).is_cpu else model.copies
             blocks = self._scratch_slots * max(nhc, 1)
             self._block_jac = wp.zeros(2 * blocks, dtype=wp.spatial_matrix, device=d)
+            self._block_axes = wp.zeros(blocks, dtype=wp.mat33, device=d)  # rows: the axis rows' normals, -axis
             self._block_move = wp.zeros(2 * blocks, dtype=wp.spatial_matrix, device=d)
             self._block_matrix = wp.zeros(blocks * max(nhc, 1), dtype=wp.spatial_matrix, device=d)
             self._block_factor = wp.zeros(blocks * max(nhc, 1), dtype=wp.spatial_matrix, device=d)
@@ -190,8 +195,9 @@ class Solver:
             inputs.insert(6, mass6)
             c = self.config
             inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier, self._limit_half, *sizes,
-                       c.newton_iterations, float(c.newton_tolerance), self._scratch_slots]
-            scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_move, self._block_matrix,
+                       c.newton_iterations, float(c.newton_tolerance), c.newton_relinearize_after, self._scratch_slots]
+            scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_axes, self._block_move,
+                       self._block_matrix,
                        self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
             outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate, state_out.hinge_multiplier]
         else:

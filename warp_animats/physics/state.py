@@ -29,9 +29,9 @@ class State:
         body_qd_last: The twist that step wrote, spatial_vector [B].
         hinge_multiplier: The multipliers of each hinge's hinge-point and axis rows summed over the step that made
             this state by the direct solve (the first five entries; position level: kg m for the points, kg m^2
-            for the axes) and 1 in the sixth where its angle row (an end stop, a servo) was active in that step,
-            else 0, spatial_vector [max(H, 1)]. The next direct solve starts from them where no angle row of the
-            copy was active.
+            for the axes) and 1 in the sixth where its angle row (an end stop, a servo) was active in that step or
+            the solve re-evaluated its Jacobian, else 0, spatial_vector [max(H, 1)]. The next direct solve starts
+            from them where no hinge of the copy has a 1 there.
     """
 
     body_q: wp.array
