@@ -6,12 +6,12 @@ at once (per hinge: 3 rows hinge points coincide, 2 rows axes aligned, at most 1
 violated, an inequality whose multiplier never pulls (released one at a time), else the servo of XPBD compliance
 ``1 / (ke dt^2)``), each solving ``(J W J^T + alpha) dlambda = -C - alpha lambda`` exactly, until every residual is
 at float32 rounding (``newton_tolerance``) or ``newton_iterations`` are done. ``J`` is the step's start's (SHAKE's
-chord: factored once a step, again when an angle row switches) or, where the chord stalls after
-``newton_relinearize_after`` iterations, the iterate's (Newton's). The factor: block Cholesky (6x6 blocks, ``block6``)
-within each block row's envelope, the hinges in :func:`elimination_order` (reverse Cuthill-McKee): the fish's chain
-and the frog's tree are a band two hinges wide, linear in the hinges (Baraff 1996). The first guess is the last
-step's hinge-point and axis multipliers unless an angle row was active or the Jacobian re-evaluated then. Velocities
-as Gauss-Seidel's (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Measurements:
+chord: factored once a step, again when an angle row switches); after ``newton_relinearize_after`` iterations only
+Newton's follow (``J`` the iterate's), while the residual shrinks and no body turns over ``RELINEARIZE_MAX_TURN``.
+Block Cholesky (``block6``) within each block row's envelope, the hinges in :func:`elimination_order` (reverse
+Cuthill-McKee): the fish's chain and the frog's tree are a band two hinges wide (Baraff 1996). The first guess is
+the last step's hinge-point and axis multipliers unless an angle row was active or the Jacobian re-evaluated then.
+Velocities as Gauss-Seidel's (``omega = omega_free + dphi / dt``, ``v = v_free + dx / dt``). Measurements:
 ``docs/design/throughput.md``, "A direct hinge solve", "0.7.0", "0.7.1", "0.7.2".
 """
 
@@ -55,9 +55,11 @@ ANGLE_LOWER = wp.constant(1)
 ANGLE_UPPER = wp.constant(2)
 ANGLE_SERVO = wp.constant(3)
 ANGLE_RELEASE = wp.constant(4)
-#: The chord stalls where an iteration leaves the largest residual above this share of the one before (a chord at
-#: the step's start shrinks it about 10x an iteration; where bodies turn by most of a radian in a step, 0.5-1x).
-RELINEARIZE_STALL = wp.constant(0.3)
+#: No Newton iterations where a body's step turns it by more than this, rad: ``turned``'s rotation angle
+#: ``2 atan(|phi| / 2)`` saturates, its differential shrinks as ``1 / (1 + |phi / 2|^2)``, and Newton's steps grow
+#: without bound (an evolved frog's foot at a 17-rad free turn ended at 182 rad, and 32 chord iterations drifted
+#: another to 52 rad where 8 leave it near 17).
+RELINEARIZE_MAX_TURN = wp.constant(1.0)
 
 
 def elimination_order(parent: list, child: list) -> list:
@@ -178,19 +180,22 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
 
         worst_last = float(0.0)  # the residuals' largest at the last iterate and at the one before
         worst_before = float(0.0)
-        relinearized = int(0)  # whether this iteration's Jacobian is the iterate's; frozen once that did not help
-        frozen = int(0)
+        stop = bool(False)
         for it in range(newton_iterations + 1):
             # the rows' Jacobians G (rows: 3 hinge points, 2 axes, the angle; columns: angular then linear) on the
-            # parent and the child and the moves of unit multipliers, W G^T: the step's start's, or, from iteration
-            # ``relinearize_after`` on while the chord stalls, the iterate's with respect to the corrections (dphi,
-            # dx) as Newton's (turned's differential in the angular columns), frozen once one made the residual grow
-            if relinearized != 0 and worst_last > worst_before:
-                frozen = 1
+            # parent and the child and the moves of unit multipliers, W G^T: the step's start's (the chord), or, from
+            # iteration ``relinearize_after`` on, the iterate's with respect to the corrections (dphi, dx) as Newton's
+            # (turned's differential in the angular columns)
             relinearize = it == 0
-            if frozen == 0 and it >= relinearize_after and it < newton_iterations:
-                relinearize = worst_last > RELINEARIZE_STALL * worst_before
-            relinearized = wp.where(relinearize and it > 0, 1, 0)
+            if it >= relinearize_after and it < newton_iterations:
+                # beyond the chord's iterations only Newton's, while the residual shrinks and no body turns so far that
+                # the rotation update saturates; else the solve ends at this iterate
+                relinearize = it == relinearize_after or worst_last < worst_before
+                for k in range(bodies_per_copy):
+                    b = b0 + k
+                    if wp.length(wp.spatial_top(body_qd[b]) * dt + body_dphi[b]) > RELINEARIZE_MAX_TURN:
+                        relinearize = False
+                stop = not relinearize
             if relinearize:
                 for h in range(nh):
                     j = h0 + hinge_order[h]
@@ -366,7 +371,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 worst = wp.max(worst, wp.max(wp.abs(r3), wp.abs(r4)))
             worst_before = worst_last
             worst_last = worst
-            if worst <= newton_tolerance or it == newton_iterations:
+            if worst <= newton_tolerance or it == newton_iterations or stop:
                 break
 
             # solve; a limit row whose multiplier summed over the step would pull is dropped (released where it

@@ -3,7 +3,9 @@ hinge of an animat in one projection, agrees with a converged Gauss-Seidel proje
 servo as the Gauss-Seidel servo does, conserves a free chain's momentum, and a scene names it or is refused."""
 
 import dataclasses
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -279,6 +281,23 @@ def test_the_solver_config_refuses_an_unknown_projection():
         physics.SolverConfig(solver="direct", newton_iterations=0)
 
 
+def _driven(scene, copies, seconds, draw, seed, device):
+    """``copies`` of a scene's animat stepped for ``seconds``, new commands ``draw(rng, (copies, outputs))`` every
+    control step; yields the world and how far past a limit its worst hinge ended, rad, after every step."""
+    sc = load_scene(scene)
+    dt = sc.simulation.dt
+    w = Animat(sc, copies=copies, device=device).world
+    lower = w.model.hinge_lower.numpy().reshape(w.copies, -1)
+    upper = w.model.hinge_upper.numpy().reshape(w.copies, -1)
+    rng = np.random.default_rng(seed)
+    for k in range(round(seconds / dt)):
+        if k % sc.simulation.substeps == 0:
+            w.set_commands(draw(rng, (w.copies, w.control.command_count)).astype(np.float32))
+        w.step(dt)
+        angle = w.hinge_angles()
+        yield w, float(np.max(np.maximum(lower - angle, angle - upper)))
+
+
 def test_the_frogs_end_stops_hold_when_several_are_hit_at_once(device):
     """Frogs driven by random commands (uniform in [0, 1], a new one every control step) hit several leg limits in
     one step (a hip at its upper limit with the knee and ankle at their lower ones); every step ends with each hinge
@@ -287,19 +306,9 @@ def test_the_frogs_end_stops_hold_when_several_are_hit_at_once(device):
     Releasing every limit row whose multiplier would pull at once cycled there between two sets of active limits
     until the iterations ran out (0.4.x-0.7.0: this test's worst step ended 0.048 rad past a limit, another seed's
     0.015); the solve now releases one at a time, the one that would pull most."""
-    scene = load_scene("frog")
-    dt = scene.simulation.dt
-    w = Animat(scene, copies=48, device=device).world
-    lower = w.model.hinge_lower.numpy().reshape(w.copies, -1)
-    upper = w.model.hinge_upper.numpy().reshape(w.copies, -1)
-    rng = np.random.default_rng(3)
     worst = 0.0
-    for k in range(round(0.6 / dt)):
-        if k % scene.simulation.substeps == 0:
-            w.set_commands(rng.uniform(0.0, 1.0, (w.copies, w.control.command_count)).astype(np.float32))
-        w.step(dt)
-        angle = w.hinge_angles()
-        worst = max(worst, float(np.max(np.maximum(lower - angle, angle - upper))))
+    for _, past in _driven("frog", 48, 0.6, lambda rng, shape: rng.uniform(0.0, 1.0, shape), 3, device):
+        worst = max(worst, past)
     # measured 3.6e-7 rad: the solve's tolerance (1e-7 relative to 1 + |theta|) at a 150-degree limit; 1e-5 leaves
     # room for rounding, where a cycle leaves centiradians
     assert worst < 1e-5, worst
@@ -313,25 +322,16 @@ def test_bang_bang_commands_end_every_step_with_the_hinges_closed(scene, seed, d
 
     There the chord iterations (the step's start's Jacobian) shrink the residual by only 0.5-1x an iteration: with 8
     of them (0.7.1) 1 % of the fish's copy-steps ended with a residual above 1e-5 and some past a limit by 0.1 rad;
-    the solve now re-evaluates the Jacobian at the iterate where the chord stalls (Newton's)."""
-    sc = load_scene(scene)
-    dt = sc.simulation.dt
-    w = Animat(sc, copies=64, device=device).world
-    lower = w.model.hinge_lower.numpy().reshape(w.copies, -1)
-    upper = w.model.hinge_upper.numpy().reshape(w.copies, -1)
-    rng = np.random.default_rng(seed)
-    gap = axes = past = 0.0
-    for k in range(round(0.5 / dt)):
-        if k % sc.simulation.substeps == 0:
-            w.set_commands(rng.integers(0, 2, (w.copies, w.control.command_count)).astype(np.float32))
-        w.step(dt)
-        angle = w.hinge_angles()
-        past = max(past, float(np.max(np.maximum(lower - angle, angle - upper))))
+    the solve now goes on with Newton iterations (the Jacobian re-evaluated at the iterate) where every turn is
+    below a radian."""
+    gap = axes = worst = 0.0
+    for w, past in _driven(scene, 64, 0.5, lambda rng, shape: rng.integers(0, 2, shape), seed, device):
         g, a = _residuals(w)
-        gap, axes = max(gap, g), max(axes, a)
-    # the solve stops at 1e-7 relative (float32 rounding of positions about 1 m from the origin and of angles up to
-    # 150 degrees); 1e-5 leaves room for rounding, where an unconverged step leaves 1e-4 to 1e-1
-    assert gap < 1e-5 and axes < 1e-5 and past < 1e-5, (gap, axes, past)
+        gap, axes, worst = max(gap, g), max(axes, a), max(worst, past)
+    # measured: fish 4.9e-5 m, 1e-11, 1.2e-7 rad; frog below 1e-5 (0.7.1: 2.1e-3 m and 0.028 rad, 1.7e-3 m). The
+    # solve stops at 1e-7 relative where it converges; a copy whose body turns by more than a radian in the step gets
+    # no Newton iterations (RELINEARIZE_MAX_TURN) and may end its 8 chord iterations 1e-5 to 1e-4 m apart
+    assert gap < 2e-4 and axes < 1e-5 and worst < 1e-5, (gap, axes, worst)
 
 
 @wp.kernel
@@ -363,3 +363,17 @@ def test_the_turn_differential_is_the_rotation_updates_derivative(device):
             numeric[:, k] = 2.0 * rel[:3] * np.sign(rel[3]) / (2.0 * eps)  # the small turn's rotation vector
         # float32 T against float64 differences: 1e-6 of entries of order 1
         assert np.abs(T - numeric).max() < 1e-5, (phi, T, numeric)
+
+
+def test_evolved_frogs_that_blew_up_a_first_newton_solve_swim_through(device):
+    """Three evolved frogs (``tests/data/frog_blowup_genomes.json``) failed their evaluation (a body past 50 m/s)
+    under a first 0.7.2 solve with no limit on the turns where it took Newton iterations: a foot at a 17-rad free turn
+    ended at 182 rad, and 32 chord iterations drifted another to 52 rad. With RELINEARIZE_MAX_TURN each swims its
+    10-s episode."""
+    data = json.loads((Path(__file__).parent / "data" / "frog_blowup_genomes.json").read_text())
+    genomes = np.asarray(data["genomes"], dtype=np.float32)
+    from warp_animats.rollout import Evaluator
+
+    ev = Evaluator(load_scene("frog"), capacity=len(genomes), device=device)
+    res = ev.evaluate(genomes, seed=0)
+    assert not res.failed.any() and np.all(np.isfinite(res.fitness)), res.fitness

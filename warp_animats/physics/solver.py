@@ -39,9 +39,10 @@ class SolverConfig:
         solver: The hinge projection: ``"gauss_seidel"`` (default) or ``"direct"`` (all hinges of a copy solved
             jointly, ``newton_iterations`` times a step; docs/design/throughput.md, "A direct hinge solve").
         newton_iterations: The most Newton iterations of the direct solve per step (``solver="direct"`` only).
-        newton_relinearize_after: Chord iterations (the step's start's Jacobian) after which a direct solve whose
-            residual stalls re-evaluates the Jacobian at each iterate (Newton's), until that makes it grow
-            (``solver="direct"`` only; docs/design/throughput.md, "0.7.2").
+        newton_relinearize_after: Chord iterations (the step's start's Jacobian) after which an unconverged direct
+            solve goes on only with Newton iterations (the Jacobian re-evaluated at each iterate), while they shrink
+            the residual and no body turns by more than a radian in the step (``solver="direct"`` only;
+            docs/design/throughput.md, "0.7.2").
         newton_tolerance: The direct solve stops iterating once every hinge's residual is below this: its
             hinge-point gap relative to ``1 + |P|`` (``P``: the parent's hinge point, m), its axes' misalignment
             (rad) and its angle row's residual relative to ``1 + |theta|`` (rad): float32 rounds them so.
