@@ -393,8 +393,12 @@ def test_the_step_study_counts_random_networks_that_fail_and_refuses_bad_options
     out = capsys.readouterr().out
     assert "median (largest) over 3 phases" in out
     row = next(line for line in out.splitlines() if line.split()[:1] == ["0.01"])
-    med, big = (float(v.strip("()")) for v in row.split()[4:6])
+    med, big = (float(v.strip("()")) for v in row.split()[4:6])  # percent of D(0)
     assert 0.0 < med <= big
+    # the criterion's verdict per step, on the largest deviation over the phases
+    verdict = next(line for line in out.splitlines() if line.startswith("criterion,"))
+    word, worst = re.search(r"dt 0\.01: (holds|fails) \(([0-9.]+) %\)", verdict).groups()
+    assert abs(float(worst) - big) <= 1e-3 and word == ("holds" if big <= 1.0 else "fails")
     for bad, field in ((["--random-networks", "-1"], "--random-networks"), (["--genome-scale", "0"], "--genome-scale"),
                        (["--drag-integration", "semi"], "--drag-integration"), (["--phases", "0"], "--phases")):
         with pytest.raises(SystemExit) as err:

@@ -2,10 +2,12 @@
 
 Drives a scene open loop with a travelling wave of commands at a fixed control rate and prints, per time step dt,
 the largest deviation of D(t) from a run at dt / 4 over the episode, relative to the start distance D(0), the
-relative deviation of the fitness sum_t D(t), and the largest deviation of any hinge angle (which D(t) can hide:
-a phase error of the stroke moves it little); with ``--phases`` the median (and largest) of each over the wave
-started at that many phases, one batch. Guarantees: every step's model is built (and its stability checked)
-before any runs, so a step too coarse for the scene is refused, naming it, before anything is simulated.
+relative deviation of the fitness sum_t D(t) (both in percent), and the largest deviation of any hinge angle (which
+D(t) can hide: a phase error of the stroke moves it little); with ``--phases`` the median (and largest) of each
+over the wave started at that many phases, one batch; then per step whether the criterion holds (the largest D(t)
+deviation, over the phases too, within ``CRITERION`` of D(0)). Guarantees: every step's model is built (and its
+stability checked) before any runs, so a step too coarse for the scene is refused, naming it, before anything is
+simulated.
 """
 
 from __future__ import annotations
@@ -15,7 +17,10 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["main"]
+__all__ = ["CRITERION", "main"]
+
+#: The rollout issue's accuracy criterion: D(t) within this fraction of D(0) of a run at a quarter of the step.
+CRITERION = 0.01
 
 
 def main(argv=None) -> int:
@@ -129,10 +134,10 @@ def main(argv=None) -> int:
         + (f"; median (largest) over {args.phases} phases" if args.phases > 1 else "")
     )
     print(
-        f"{'dt (s)':>10} {'substeps':>8} {'fitness':>10} {'final D (m)':>12} {'max |dD|/D(0) vs dt/4':>22} "
-        f"{'|dF|/F vs dt/4':>15} {'max |dtheta| (deg)':>19}"
+        f"{'dt (s)':>10} {'substeps':>8} {'fitness':>10} {'final D (m)':>12} {'max |dD|/D(0) % vs dt/4':>24} "
+        f"{'|dF|/F % vs dt/4':>17} {'max |dtheta| (deg)':>19}"
     )
-    rows = []
+    rows, verdicts = [], []
     everyone = list(range(args.phases))
     for dt, sub, ev in evaluators:
         res = ev.evaluate_open_loop(wave, count=args.phases, record=everyone)
@@ -149,8 +154,12 @@ def main(argv=None) -> int:
                 np.abs(curves[dt].sum(axis=0) - ref.sum(axis=0)) / ref.sum(axis=0),
                 np.max(np.abs(angles[dt] - angles[q]), axis=(0, 2)),
             )
-            cells = [_summary(v, args.phases) for v in per_phase]
-        print(f"{dt:>10.6g} {sub:>8d} {fit:>10.3f} {final:>12.4f} {cells[0]:>22} {cells[1]:>15} {cells[2]:>19}")
+            cells = [_summary(100.0 * v, args.phases) for v in per_phase[:2]] + [_summary(per_phase[2], args.phases)]
+            worst = float(np.max(per_phase[0]))
+            verdicts.append(f"dt {dt:g}: {'holds' if worst <= CRITERION else 'fails'} ({100.0 * worst:.3f} %)")
+        print(f"{dt:>10.6g} {sub:>8d} {fit:>10.3f} {final:>12.4f} {cells[0]:>24} {cells[1]:>17} {cells[2]:>19}")
+    if verdicts:
+        print(f"criterion, max |dD| / D(0) <= {100.0 * CRITERION:g} % against dt / 4: " + "; ".join(verdicts))
     if args.random_networks:
         _random_networks(args, batched)
     return 0
@@ -171,7 +180,7 @@ def _random_networks(args, evaluators) -> None:
     print(
         f"{args.random_networks} random networks (weights N(0, {args.genome_scale:g}), seed {args.seed}), closed loop"
     )
-    print(f"{'dt (s)':>10} {'failed':>7} {'median |dF|/F vs dt/4':>22} {'max |dF|/F vs dt/4':>19}")
+    print(f"{'dt (s)':>10} {'failed':>7} {'median |dF|/F % vs dt/4':>24} {'max |dF|/F % vs dt/4':>21}")
     fits = {}
     failed = {}
     for dt, ev in evaluators:
@@ -184,5 +193,5 @@ def _random_networks(args, evaluators) -> None:
             ok = ~(failed[dt] | failed[ref])
             if ok.any():
                 rel = np.abs(fits[dt][ok] - fits[ref][ok]) / fits[ref][ok]
-                med, big = f"{np.median(rel):.4f}", f"{np.max(rel):.4f}"
-        print(f"{dt:>10.6g} {int(failed[dt].sum()):>7d} {med:>22} {big:>19}")
+                med, big = f"{100.0 * np.median(rel):.3f}", f"{100.0 * np.max(rel):.3f}"
+        print(f"{dt:>10.6g} {int(failed[dt].sum()):>7d} {med:>24} {big:>21}")
