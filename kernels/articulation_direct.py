@@ -37,6 +37,7 @@ from .direct_rows import (
     mirror_lower,
     normal_to,
     spatial_inverse_mass,
+    step_turn,
     turn_differential,
     unit_moves,
 )
@@ -193,7 +194,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                 relinearize = it == relinearize_after or worst_last < worst_before
                 for k in range(bodies_per_copy):
                     b = b0 + k
-                    if wp.length(wp.spatial_top(body_qd[b]) * dt + body_dphi[b]) > RELINEARIZE_MAX_TURN:
+                    if wp.length(step_turn(body_qd[b], body_dphi[b], dt)) > RELINEARIZE_MAX_TURN:
                         relinearize = False
                 stop = not relinearize
             if relinearize:
@@ -213,8 +214,8 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
                         summed = hinge_multiplier[j]
                         summed[5] = 1.0
                         hinge_multiplier[j] = summed
-                        phip = wp.spatial_top(body_qd[bp]) * dt + body_dphi[bp]
-                        phic = wp.spatial_top(body_qd[bc]) * dt + body_dphi[bc]
+                        phip = step_turn(body_qd[bp], body_dphi[bp], dt)
+                        phic = step_turn(body_qd[bc], body_dphi[bc], dt)
                         q0p = turned(q0p, phip)
                         q0c = turned(q0c, phic)
                         Tp = turn_differential(phip)
@@ -304,7 +305,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             # rotation), once for its hinges and the final poses
             for k in range(bodies_per_copy):
                 b = b0 + k
-                q = turned(wp.transform_get_rotation(body_q_prev[b]), wp.spatial_top(body_qd[b]) * dt + body_dphi[b])
+                q = turned(wp.transform_get_rotation(body_q_prev[b]), step_turn(body_qd[b], body_dphi[b], dt))
                 body_iterate[b + i0] = wp.transform(com_of(body_q[b], body_com[b]) + body_dx[b], q)
             # the residuals at the iterate; the largest, hinge-point gaps relative to 1 + their distance from the
             # origin (float32 rounds them so)

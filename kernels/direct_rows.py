@@ -23,6 +23,13 @@ def normal_to(a: wp.vec3):
 
 
 @wp.func
+def step_turn(qd: wp.spatial_vector, dphi: wp.vec3, dt: float):
+    """A body's rotation vector over the step at an iterate: its free turn ``omega dt`` plus the corrections'
+    ``dphi`` (what :func:`.articulation.turned` turns the step's start by)."""
+    return wp.spatial_top(qd) * dt + dphi
+
+
+@wp.func
 def turn_differential(phi: wp.vec3):
     """The differential of :func:`.articulation.turned`'s rotation in its rotation vector ``phi``: a change
     ``dphi`` turns the result further by ``(dphi + a x dphi) / (1 + |a|^2)``, ``a = phi / 2`` (world frame)."""

@@ -12,6 +12,7 @@ import pytest
 import warp as wp
 from warp_animats.kernels import direct_rows
 
+from tests.synthetic_rollout import quat_mul
 from tests.test_physics_step import _world_trajectory
 from tests.test_scene import _expect, fish_data  # noqa: F401 (a fixture)
 from tests.test_timestep import pair, qmul
@@ -20,6 +21,7 @@ from warp_animats import physics
 from warp_animats.animat import Animat, scene_definitions
 from warp_animats.run import scene_with_episode
 from warp_animats.scene import load_scene
+from warp_animats.transforms import quat_rotate
 from warp_animats.water import Water
 from warp_animats.world import World
 
@@ -54,19 +56,6 @@ def _kick(world, seed=7, spin=6.0, speed=0.3):
     world.state.body_qd.assign(qd.astype(np.float32))
 
 
-def _rotate_all(q, v):
-    """Each vector ``v[i]`` rotated by the unit quaternion ``q[i]`` (x, y, z, w)."""
-    t = 2.0 * np.cross(q[:, :3], v)
-    return v + q[:, 3:4] * t + np.cross(q[:, :3], t)
-
-
-def _qmul_all(a, b):
-    """The quaternion products ``a[i] b[i]`` (x, y, z, w)."""
-    u, w = a[:, :3], a[:, 3:4]
-    x, y = b[:, :3], b[:, 3:4]
-    return np.concatenate([w * x + y * u + np.cross(u, x), w * y - np.sum(u * x, axis=1, keepdims=True)], axis=1)
-
-
 def _residuals(world):
     """The largest hinge-point gap (m) and axis misalignment (|a_p x a_c|) over the model's hinges."""
     m = world.model
@@ -74,10 +63,10 @@ def _residuals(world):
     p, c = q[m.hinge_parent.numpy()], q[m.hinge_child.numpy()]
     xp, xc = m.hinge_X_p.numpy().astype(np.float64), m.hinge_X_c.numpy().astype(np.float64)
     axis = m.hinge_axis.numpy().astype(np.float64)
-    d = p[:, :3] + _rotate_all(p[:, 3:], xp[:, :3]) - c[:, :3] - _rotate_all(c[:, 3:], xc[:, :3])
+    d = p[:, :3] + quat_rotate(p[:, 3:], xp[:, :3]) - c[:, :3] - quat_rotate(c[:, 3:], xc[:, :3])
     gap = np.linalg.norm(d, axis=1)
-    ap = _rotate_all(_qmul_all(p[:, 3:], xp[:, 3:]), axis)
-    ac = _rotate_all(_qmul_all(c[:, 3:], xc[:, 3:]), axis)
+    ap = quat_rotate(quat_mul(p[:, 3:], xp[:, 3:]), axis)
+    ac = quat_rotate(quat_mul(c[:, 3:], xc[:, 3:]), axis)
     return float(gap.max()), float(np.linalg.norm(np.cross(ap, ac), axis=1).max())
 
 

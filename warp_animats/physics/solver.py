@@ -198,8 +198,7 @@ class Solver:
             inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier, self._limit_half, *sizes,
                        c.newton_iterations, float(c.newton_tolerance), c.newton_relinearize_after, self._scratch_slots]
             scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_axes, self._block_move,
-                       self._block_matrix,
-                       self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
+                       self._block_matrix, self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
             outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate, state_out.hinge_multiplier]
         else:
             kernel = articulation_kernels.solve_hinges_added_mass if added else articulation_kernels.solve_hinges
