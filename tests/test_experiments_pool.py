@@ -109,9 +109,9 @@ DOCS = Path(__file__).resolve().parent.parent / "docs" / "experiments"
 
 
 def test_one_committed_report_pooled_alone_is_its_own_claim1_table():
-    # scenestep-v021's claim-1 table was tested by 0.2.1's hand-counted sign and rank-sum tests; the pool recomputes
-    # it from the runs' measures with scipy.stats: the same verdict, ratios and p-values
-    folder = DOCS / "scenestep-v021"
+    # the pool recomputes scenestep20's claim-1 table (20 seeds) from the runs' measures with scipy.stats (0.2.1's
+    # table, hand-counted sign and rank-sum tests, agreed too): the same verdict, ratios and p-values
+    folder = DOCS / "scenestep20"
     committed = json.loads((folder / "results.json").read_text())["verdicts"]["claim1"]
     out = pool.pool([folder])
     assert out["claim1"]["verdict"] == committed["verdict"]
@@ -125,7 +125,7 @@ def test_one_committed_report_pooled_alone_is_its_own_claim1_table():
 
 
 def test_the_committed_reports_that_cannot_be_pooled_are_refused_with_the_reason():
-    # (the same runs twice: test_pool_claim1_refuses_reports_it_cannot_pool_and_says_why; the committed pair of 0.2.1
-    # reports that shared seeds left the tree with scenestep)
+    # (the same runs twice: test_pool_claim1_refuses_reports_it_cannot_pool_and_says_why; scenestep20's seeds 0-4 are
+    # the cpu report's fish, but the scale's setting differs and is checked before the seeds)
     with pytest.raises(pool.PoolError, match="setting scene_step = False differs"):
-        pool.pool([DOCS / "scenestep-v021", DOCS])  # another physics step: a setting, checked before the seeds
+        pool.pool([DOCS / "scenestep20", DOCS])

@@ -52,7 +52,7 @@ def close(a, b, path=""):
         assert a == b, path
 
 
-@pytest.mark.parametrize("folder", ["", "scenestep-v021", "muscles-pop60-v021"])
+@pytest.mark.parametrize("folder", ["", "scenestep20", "muscles-pop60"])
 def test_the_verdicts_of_a_committed_report_recompute_from_its_runs_and_baselines(folder):
     results = json.loads((DOCS / folder / "results.json").read_text())
     # JSON keeps no tuples and writes NaN as null: compare through the same round trip
