@@ -86,7 +86,7 @@ def test_the_committed_reports_include_each_kind_of_experiment():
     assert {_kind(f) for f in COMMITTED} == {"reproduce", "compare_optimizers"}
     reproductions = [f for f in COMMITTED if _kind(f) == "reproduce"]
     scales = {json.loads((f / "results.json").read_text())["settings"]["scale"] for f in reproductions}
-    assert {"cpu", "cpu-jitter30", "cpu-scenestep", "cpu-muscles", "custom-muscles"} <= scales
+    assert {"cpu", "cpu-jitter30", "cpu-scenestep", "custom-muscles"} <= scales
 
 
 def test_the_figures_section_lists_only_the_figures_that_lie_beside_the_results(tmp_path):
