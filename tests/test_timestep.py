@@ -404,3 +404,25 @@ def test_the_step_study_counts_random_networks_that_fail_and_refuses_bad_options
         with pytest.raises(SystemExit) as err:
             main(["--dts", "0.01", *bad])
         assert err.value.code == 2 and field in capsys.readouterr().err
+
+
+def test_the_step_study_moves_every_hinges_limits_and_refuses_it_for_a_driven_scene(capsys):
+    from warp_animats.experiments.timestep import main
+
+    def fitness(*extra):
+        assert main(["--dts", "0.01", "--seconds", "0.3", "--amplitude", "0.5", "--frequency", "12.5", *extra]) == 0
+        out = capsys.readouterr().out
+        return out, float(next(line for line in out.splitlines() if line.split()[:1] == ["0.01"]).split()[2])
+
+    _, scene = fitness()
+    out, narrow = fitness("--limits-deg", "-5", "5")
+    assert "every hinge's limits -5 to 5 deg" in out
+    # hinges held within +-5 degrees barely beat: the fish's summed distance changes (the scene's limits are +-60)
+    assert abs(narrow - scene) > 1e-3 * scene
+    for bad in (["--limits-deg", "10", "-10"], ["--limits-deg", "-200", "30"]):
+        with pytest.raises(SystemExit) as err:
+            main(["--dts", "0.01", *bad])
+        assert err.value.code == 2 and "--limits-deg" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as err:
+        main(["--scene", "plate_fish_direct", "--dts", "0.01", "--limits-deg", "-90", "90"])
+    assert err.value.code == 2 and "drives its hinges" in capsys.readouterr().err

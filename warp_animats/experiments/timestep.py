@@ -5,9 +5,10 @@ the largest deviation of D(t) from a run at dt / 4 over the episode, relative to
 relative deviation of the fitness sum_t D(t) (both in percent), and the largest deviation of any hinge angle (which
 D(t) can hide: a phase error of the stroke moves it little); with ``--phases`` the median (and largest) of each
 over the wave started at that many phases, one batch; then per step whether the criterion holds (the largest D(t)
-deviation, over the phases too, within ``CRITERION`` of D(0)). Guarantees: every step's model is built (and its
-stability checked) before any runs, so a step too coarse for the scene is refused, naming it, before anything is
-simulated.
+deviation, over the phases too, within ``CRITERION`` of D(0)). ``--limits-deg`` moves every hinge's hard limits:
+where no stroke reaches them, what is left is the smooth part of the error (the impacts' part is first order).
+Guarantees: every step's model is built (and its stability checked) before any runs, so a step too coarse for the
+scene is refused, naming it, before anything is simulated.
 """
 
 from __future__ import annotations
@@ -65,6 +66,15 @@ def main(argv=None) -> int:
         help="the water's drag: explicit or implicit (default: the scene's)",
     )
     p.add_argument(
+        "--limits-deg",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("LOWER", "UPPER"),
+        help="every hinge's hard limits, degrees (default: the scene's); e.g. -150 150, where no stroke reaches them, "
+        "separates the limits' impacts (first order) from the rest of the step's error",
+    )
+    p.add_argument(
         "--random-networks",
         type=int,
         default=0,
@@ -95,6 +105,16 @@ def main(argv=None) -> int:
         base = load_scene(args.scene)
     except (SceneError, ValueError) as err:
         p.error(f"--scene: {err}")
+    if args.limits_deg is not None:
+        lo, hi = args.limits_deg
+        if not (-180.0 <= lo < hi <= 180.0):
+            p.error(f"--limits-deg: give LOWER < UPPER within [-180, 180] degrees, got {lo:g} {hi:g}")
+        if base.drives:
+            p.error(
+                f"--limits-deg: scene '{base.name}' drives its hinges to targets that span their limits, so moving "
+                "the limits would change the drive too; use it with a muscle-driven scene"
+            )
+        base = dataclasses.replace(base, joints=tuple(dataclasses.replace(j, limits_deg=(lo, hi)) for j in base.joints))
     no = base.n_outputs
 
     phase = 2.0 * np.pi * np.arange(args.phases)[:, None] / args.phases  # [P, 1]
@@ -132,6 +152,7 @@ def main(argv=None) -> int:
         f"drag): open-loop wave a={args.amplitude}, f={args.frequency} Hz, lag={args.lag} rad; "
         f"control every {args.control_dt} s, {args.seconds} s"
         + (f"; median (largest) over {args.phases} phases" if args.phases > 1 else "")
+        + (f"; every hinge's limits {args.limits_deg[0]:g} to {args.limits_deg[1]:g} deg" if args.limits_deg else "")
     )
     print(
         f"{'dt (s)':>10} {'substeps':>8} {'fitness':>10} {'final D (m)':>12} {'max |dD|/D(0) % vs dt/4':>24} "
