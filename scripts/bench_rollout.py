@@ -174,8 +174,11 @@ def time_parts(ev: Evaluator, steps: int) -> Parts:
         water=_seconds_per_call(replay("water"), steps, d),
         muscles=_seconds_per_call(replay("muscles", "hinge_torques"), steps, d),
         network=_seconds_per_call(recorded(ev.sense_and_act(record=True)), control_calls, d) / sim.substeps,
-        integrator=_seconds_per_call(Replay(restore + parts.get("implicit_drag", []) + parts["solver"]).run, steps, d),
-        other=_seconds_per_call(replay("force_velocity", "force_terms"), steps, d)
+        # with refined impacts their detection and, where a copy impacted, the substeps count as integration
+        integrator=_seconds_per_call(
+            Replay(restore + parts.get("implicit_drag", []) + parts["solver"] + parts.get("impacts", [])).run, steps, d
+        ),
+        other=_seconds_per_call(replay("impact_hold", "force_velocity", "force_terms"), steps, d)
         + _seconds_per_call(recorded(ev.track(record=True)), control_calls, d) / sim.substeps,
     )
 

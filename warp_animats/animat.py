@@ -119,7 +119,12 @@ class Animat:
             command_count=scene.n_outputs,
             device=device,
             zero_order_hold=True,  # the network's outputs hold over a control step
-            solver=SolverConfig(iterations=scene.simulation.joint_iterations, solver=scene.simulation.joint_solver),
+            solver=SolverConfig(
+                iterations=scene.simulation.joint_iterations,
+                solver=scene.simulation.joint_solver,
+                impacts=scene.simulation.impacts,
+                impact_substeps=scene.simulation.impact_substeps,
+            ),
         )
         self.device = self.world.device
         self.copies = copies

@@ -145,6 +145,7 @@ class World:
         """Forgets the twist history of both state buffers (the next step evaluates forces at the state's twist)."""
         self.state.clear_history()
         self.next_state.clear_history()
+        self.physics.reset_history()
 
     def hinge_angles(self) -> np.ndarray:
         """Hinge angles of the current state, shape [copies, hinges_per_copy], rad (a new array: on the CPU

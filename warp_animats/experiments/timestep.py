@@ -25,7 +25,7 @@ CRITERION = 0.01
 
 
 def main(argv=None) -> int:
-    from ..scene.spec import DRAG_INTEGRATIONS, JOINT_SOLVERS
+    from ..scene.spec import DRAG_INTEGRATIONS, IMPACT_MODES, JOINT_SOLVERS
 
     p = argparse.ArgumentParser(
         prog="timestep_study.py",
@@ -64,6 +64,13 @@ def main(argv=None) -> int:
         choices=DRAG_INTEGRATIONS,
         default=None,
         help="the water's drag: explicit or implicit (default: the scene's)",
+    )
+    p.add_argument(
+        "--impacts",
+        choices=IMPACT_MODES,
+        default=None,
+        help="hard-limit impacts: step (at the step's end) or refined (the step taken again in substeps; needs "
+        "explicit drag) (default: the scene's)",
     )
     p.add_argument(
         "--limits-deg",
@@ -115,6 +122,11 @@ def main(argv=None) -> int:
                 "the limits would change the drive too; use it with a muscle-driven scene"
             )
         base = dataclasses.replace(base, joints=tuple(dataclasses.replace(j, limits_deg=(lo, hi)) for j in base.joints))
+    if args.impacts is not None:
+        base = dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, impacts=args.impacts))
+    drag = args.drag_integration or (base.water.drag_integration if base.water is not None else "explicit")
+    if base.simulation.impacts == "refined" and drag == "implicit":
+        p.error("--impacts refined needs explicit drag: add --drag-integration explicit")
     no = base.n_outputs
 
     phase = 2.0 * np.pi * np.arange(args.phases)[:, None] / args.phases  # [P, 1]
@@ -153,6 +165,7 @@ def main(argv=None) -> int:
         f"control every {args.control_dt} s, {args.seconds} s"
         + (f"; median (largest) over {args.phases} phases" if args.phases > 1 else "")
         + (f"; every hinge's limits {args.limits_deg[0]:g} to {args.limits_deg[1]:g} deg" if args.limits_deg else "")
+        + (f"; impacts {base.simulation.impacts}" if base.simulation.impacts != "step" else "")
     )
     print(
         f"{'dt (s)':>10} {'substeps':>8} {'fitness':>10} {'final D (m)':>12} {'max |dD|/D(0) % vs dt/4':>24} "

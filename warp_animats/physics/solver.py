@@ -22,7 +22,7 @@ import warp as wp
 from .. import added_mass
 from ..kernels import articulation as articulation_kernels
 from ..kernels import articulation_direct as direct_kernels
-from ..scene.spec import JOINT_SOLVERS
+from ..scene.spec import IMPACT_MODES, JOINT_SOLVERS
 from . import backend
 from .model import Model
 from .state import Control, State
@@ -46,6 +46,10 @@ class SolverConfig:
         newton_tolerance: The direct solve stops iterating once every hinge's residual is below this: its
             hinge-point gap relative to ``1 + |P|`` (``P``: the parent's hinge point, m), its axes' misalignment
             (rad) and its angle row's residual relative to ``1 + |theta|`` (rad): float32 rounds them so.
+        impacts: How a hard limit's impact is resolved: ``"step"`` (default) at the end of the step it falls in
+            (first order); ``"refined"``: a copy's step that brings a hinge onto a hard limit is taken again in
+            ``impact_substeps`` substeps (``physics.impacts``: first order in the substep; needs explicit drag).
+        impact_substeps: Substeps of a step split at an impact (``impacts="refined"`` only).
     """
 
     iterations: int = 4
@@ -53,15 +57,22 @@ class SolverConfig:
     newton_iterations: int = 32
     newton_relinearize_after: int = 8
     newton_tolerance: float = 1e-7
+    impacts: str = "step"
+    impact_substeps: int = 8
 
     def __post_init__(self):
-        for name in ("iterations", "newton_iterations", "newton_relinearize_after"):
+        for name in ("iterations", "newton_iterations", "newton_relinearize_after", "impact_substeps"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"SolverConfig.{name} must be a positive integer, got {value!r}")
         tol = self.newton_tolerance
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not math.isfinite(tol) or tol < 0.0:
             raise ValueError(f"SolverConfig.newton_tolerance must be a non-negative finite number, got {tol!r}")
+        if self.impacts not in IMPACT_MODES:
+            allowed = ", ".join(repr(s) for s in IMPACT_MODES)
+            raise ValueError(
+                f"SolverConfig.impacts ([simulation] impacts) must be one of {allowed}, got {self.impacts!r}"
+            )
         if self.solver not in JOINT_SOLVERS:
             allowed = ", ".join(repr(s) for s in JOINT_SOLVERS)
             raise ValueError(f"SolverConfig.solver (joint_solver) must be one of {allowed}, got {self.solver!r}")

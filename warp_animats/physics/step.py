@@ -8,7 +8,8 @@ ends with its Kirchhoff and Munk terms (``added_mass.eval_added_mass_forces``, d
 implicit drag (``Water.drag_integration``) the water reads the step's start twist and the step's wrenches are then
 rewritten (``water.eval_implicit_drag``) so that the solver's velocity step is linearly implicit in the drag.
 With a zero-order hold (``Control.command_prev``) muscles and drive springs kick across a change of their values
-since the last step, and the step then stores the values it used.
+since the last step, and the step then stores the values it used. With refined impacts (``SolverConfig.impacts``) a
+copy's step that brought a hinge onto a hard limit is then taken again in substeps (``physics.impacts``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from ..kernels import joints as joint_kernels
 from ..kernels import muscles as muscle_kernels
 from ..muscles import MuscleArrays, eval_muscles
 from ..water import TriangleArrays, Water, eval_implicit_drag, eval_water
-from .backend import HostCall
+from .backend import HostCall, Replay
+from .impacts import ImpactSplit
 from .model import Model
 from .solver import Solver
 from .state import Control, State
@@ -97,11 +99,19 @@ class PhysicsStep:
                 )
             self.drag_jac = wp.zeros(model.body_count, dtype=wp.spatial_matrix, device=model.device)
             solver.inverse_mass6 = wp.zeros(model.body_count, dtype=wp.spatial_matrix, device=model.device)
+        self.refine_impacts = solver.config.impacts == "refined"
+        if self.refine_impacts and self.implicit_drag:
+            raise ValueError(
+                "impacts = 'refined' ([simulation]) needs drag_integration = 'explicit' ([water]): the implicit drag's "
+                "kick is not a force the split step's kicks can scale"
+            )
+        self._impacts: ImpactSplit | None = None
 
     def parts(self, state_in: State, state_out: State, control: Control, dt: float) -> dict[str, list]:
-        """The recorded launches of one step by part, in the order a step runs them: ``force_velocity``,
-        ``water``, ``muscles``, ``hinge_torques``, ``force_terms``, ``implicit_drag`` (with implicit drag),
-        ``solver``, ``hold`` (with a zero-order hold; for profiling; :meth:`record` runs them all)."""
+        """The recorded launches of one step by part, in the order a step runs them: ``impact_hold`` (with refined
+        impacts), ``force_velocity``, ``water``, ``muscles``, ``hinge_torques``, ``force_terms``, ``implicit_drag``
+        (with implicit drag), ``solver``, ``hold`` (with a zero-order hold), ``impacts`` (with refined impacts: the
+        detection, the substeps where a copy impacted, the store; for profiling; :meth:`record` runs them all)."""
         return self._parts(state_in, state_out, control, dt, record=True)
 
     def record(self, state_in: State, state_out: State, control: Control, dt: float) -> list:
@@ -162,8 +172,61 @@ class PhysicsStep:
                 term(state)
         return {k: (v or []) if record else [] for k, v in parts.items()}
 
+    def reset_history(self) -> None:
+        """Forgets what the last steps left for the next (with refined impacts: which copies split)."""
+        if self._impacts is not None:
+            self._impacts.reset()
+
     def _parts(self, state_in, state_out, control, dt, *, record) -> dict[str, list]:
+        if self.refine_impacts and self.model.hinge_count:
+            return self._parts_refined(state_in, state_out, control, dt, record=record)
+        return self._parts_once(state_in, state_out, control, dt, record=record)
+
+    def _parts_refined(self, state_in, state_out, control, dt, *, record) -> dict[str, list]:
+        """The step, then for the copies whose step brought a hinge onto a hard limit the same step again in
+        substeps (``physics.impacts``)."""
+        imp = self._impacts
+        if imp is None or imp.control.command is not control.command:
+            imp = self._impacts = ImpactSplit(self.model, control, substeps=self.solver.config.impact_substeps)
+        k, h = imp.substeps, dt / imp.substeps
+        hold = HostCall(imp.save_controls, control)
+        if not record:
+            hold.launch()
+        parts = {"impact_hold": [hold]}
+        parts.update(self._parts_once(state_in, state_out, control, dt, record=record, kick=(imp, dt, dt)))
+        detect = imp.detect(state_in, state_out, record=record)
+
+        def substeps(record_sub):
+            sub = [HostCall(imp.work[0].assign, state_in)]
+            if not record_sub:
+                imp.work[0].assign(state_in)
+            for i in range(k):
+                src, dst = imp.work[i % 2], imp.work[(i + 1) % 2]
+                kick = (imp, dt, h) if i == 0 else None
+                once = self._parts_once(src, dst, imp.control, h, record=record_sub, kick=kick)
+                sub += [x for v in once.values() for x in v]
+            sub.append(imp.copy_back(imp.work[k % 2], state_out, record=record_sub))
+            return sub
+
+        if not record:  # eager: the substeps only where a copy split
+            if imp.any_split():
+                substeps(False)
+            imp.store(record=False)  # after the substeps: they read the step before's
+            return parts
+        sub = substeps(True)
+        if self.model.device.is_cpu:  # only where a copy split: a host check
+            replay = Replay(sub)
+            split = HostCall(lambda: imp.any_split() and replay.run())
+        else:  # a captured graph cannot branch on the device's values: every step, kept where a copy split
+            split = HostCall(lambda: [x.launch() for x in sub])
+        parts["impacts"] = [detect, split, imp.store(record=True)]
+        return parts
+
+    def _parts_once(self, state_in, state_out, control, dt, *, record, kick=None) -> dict[str, list]:
         parts = self._forces(state_in, control, record=record)
+        if kick is not None:  # refined impacts (split, dt, step): a kick after a step of another length scales
+            scale = kick[0].scale(state_in, kick[1], kick[2], record=record)
+            parts["force_terms"] = [*parts["force_terms"], scale] if record else []
         if self.implicit_drag:  # every force is in: the step's velocity change made linearly implicit in the drag
             launches = eval_implicit_drag(
                 self.model, state_in.body_q, state_in.body_qd, self.drag_jac, state_in.body_f, dt,

@@ -22,6 +22,7 @@ from .spec import (
     DRAG_INTEGRATIONS,
     DRAG_RULES,
     DRIVE_MODELS,
+    IMPACT_MODES,
     JOINT_SOLVERS,
     MAX_ELLIPSOID_SUBDIVISIONS,
     MAX_MESH_SEGMENTS,
@@ -258,6 +259,8 @@ def parse_scene(data: dict, *, file: str = "<scene>") -> Scene:
         ),
         joint_iterations=r.int("joint_iterations", sim_default("joint_iterations"), required=False, minimum=1),
         joint_solver=r.str("joint_solver", sim_default("joint_solver"), required=False, choices=JOINT_SOLVERS),
+        impacts=r.str("impacts", sim_default("impacts"), required=False, choices=IMPACT_MODES),
+        impact_substeps=r.int("impact_substeps", sim_default("impact_substeps"), required=False, minimum=1),
     )
     r.done()
 

@@ -18,6 +18,7 @@ __all__ = [
     "DRAG_INTEGRATIONS",
     "DRAG_RULES",
     "DRIVE_MODELS",
+    "IMPACT_MODES",
     "JOINT_SOLVERS",
     "MAX_ELLIPSOID_SUBDIVISIONS",
     "MAX_MESH_SEGMENTS",
@@ -50,6 +51,10 @@ DRAG_INTEGRATIONS = ("explicit", "implicit")
 #: Hinge projections (``[simulation] joint_solver``): Gauss-Seidel passes over the hinges (``joint_iterations`` of
 #: them), or all of an animat's hinges solved jointly each step (docs/design/throughput.md, "A direct hinge solve").
 JOINT_SOLVERS = ("gauss_seidel", "direct")
+#: How a hard limit's impact is resolved (``[simulation] impacts``): at the end of the step it falls in (first
+#: order), or ``"refined"``: a copy's step that brings a hinge onto a hard limit is taken again in substeps (first
+#: order in the substep; docs/design/physics.md, "Impacts in refined steps").
+IMPACT_MODES = ("step", "refined")
 #: Muscle models (``[[muscles]] kind``) and their kernel codes.
 MUSCLE_KINDS = {"spring": 0, "viscoelastic": 1}
 #: Largest ``[simulation] mesh_segments``: a 256-segment plate already has ~2e5 triangles.
@@ -83,6 +88,9 @@ class SimulationSpec:
         joint_iterations: Gauss-Seidel passes over the hinges per physics step (``joint_solver = "gauss_seidel"``).
         joint_solver: The hinge projection, one of :data:`JOINT_SOLVERS`: ``"gauss_seidel"`` (default) or
             ``"direct"`` (every hinge of the animat solved jointly; ``joint_iterations`` then unused).
+        impacts: How a hard limit's impact is resolved, one of :data:`IMPACT_MODES`: ``"step"`` (default) or
+            ``"refined"`` (needs explicit drag).
+        impact_substeps: Substeps of a step split at an impact (``impacts = "refined"``).
     """
 
     dt: float
@@ -92,6 +100,8 @@ class SimulationSpec:
     ellipsoid_subdivisions: int = 1
     joint_iterations: int = 2
     joint_solver: str = "gauss_seidel"
+    impacts: str = "step"
+    impact_substeps: int = 8
 
     @property
     def control_dt(self) -> float:

@@ -1,0 +1,144 @@
+"""Hard-limit impacts in refined steps (``[simulation] impacts = "refined"``): the kernels around the substeps.
+
+A copy whose step brought a hinge onto a hard limit from inside (:func:`eval_new_impacts`) takes that step again
+from its start in ``K`` substeps (``physics.impacts``); :func:`copy_split_copies` writes their end state over the
+step's. The kicks stay those of a variable-step Verlet (the kick at a step's start spans half the step before and
+half the step after): :func:`scale_kick` scales a copy's forces, gravity included, by ``(h_before + h) / (2 h)``,
+``h_before`` the step that wrote its state (``dt / K`` after a split, else ``dt``), so a step of the same length as
+the one before is untouched. One thread per copy or body; no atomics.
+"""
+
+import warp as wp
+
+from .joints import hinge_angle
+
+# forward only: nothing differentiates the simulation, and the adjoints would double the compile time
+wp.set_module_options({"enable_backward": False})
+
+#: A hinge this close to a hard limit (rad) is on it: the projection leaves it there to float32 rounding of the angle
+#: (~1e-6 rad); a step's motion near a limit is 1e-3 to 1e-1 rad.
+CONTACT_TOLERANCE = wp.constant(1.0e-4)
+
+
+@wp.func
+def on_limit(theta: float, lower: float, upper: float):
+    """-1 on (or past) the lower limit, +1 on the upper, else 0."""
+    side = int(0)
+    if theta <= lower + CONTACT_TOLERANCE:
+        side = -1
+    elif theta >= upper - CONTACT_TOLERANCE:
+        side = 1
+    return side
+
+
+@wp.kernel
+def eval_new_impacts(
+    body_q_start: wp.array(dtype=wp.transform),
+    body_q: wp.array(dtype=wp.transform),
+    hinge_parent: wp.array(dtype=wp.int32),
+    hinge_child: wp.array(dtype=wp.int32),
+    hinge_X_p: wp.array(dtype=wp.transform),
+    hinge_X_c: wp.array(dtype=wp.transform),
+    hinge_axis: wp.array(dtype=wp.vec3),
+    hinge_lower: wp.array(dtype=float),
+    hinge_upper: wp.array(dtype=float),
+    hinge_limit_ke: wp.array(dtype=float),
+    hinges_per_copy: int,
+    # outputs
+    copy_split: wp.array(dtype=wp.int32),
+):
+    """``copy_split[n]`` 1 where a hard limit of copy ``n`` holds a hinge at the step's end (``body_q``) that was not
+    on that limit at its start (``body_q_start``), else 0."""
+    n = wp.tid()
+    split = int(0)
+    for h in range(hinges_per_copy):
+        j = n * hinges_per_copy + h
+        if hinge_limit_ke[j] == 0.0:
+            bp = hinge_parent[j]
+            bc = hinge_child[j]
+            lower = hinge_lower[j]
+            upper = hinge_upper[j]
+            end = on_limit(hinge_angle(body_q[bp], body_q[bc], hinge_X_p[j], hinge_X_c[j], hinge_axis[j]), lower, upper)
+            if end != 0:
+                start = hinge_angle(body_q_start[bp], body_q_start[bc], hinge_X_p[j], hinge_X_c[j], hinge_axis[j])
+                if on_limit(start, lower, upper) != end:
+                    split = 1
+    copy_split[n] = split
+
+
+@wp.kernel
+def scale_kick(
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    body_qd_last: wp.array(dtype=wp.spatial_vector),
+    copy_split_before: wp.array(dtype=wp.int32),
+    body_mass: wp.array(dtype=float),
+    gravity: wp.vec3,
+    bodies_per_copy: int,
+    substeps: int,
+    dt: float,
+    step: float,
+    # outputs
+    body_f: wp.array(dtype=wp.spatial_vector),
+):
+    """The wrench of a step of length ``step`` whose state a step of ``dt / substeps`` (``copy_split_before``) or
+    ``dt`` wrote, scaled by ``(h_before + step) / (2 step)`` with the gravity it adds; unchanged where the lengths
+    are equal or the state is not the one a step wrote (``body_qd`` differs from ``body_qd_last``: a reset)."""
+    b = wp.tid()
+    before = dt
+    if copy_split_before[b // bodies_per_copy] != 0:
+        before = dt / float(substeps)
+    if before != step:
+        qd = body_qd[b]
+        last = body_qd_last[b]
+        same = True
+        for k in range(6):
+            if qd[k] != last[k]:
+                same = False
+        if same:
+            c = (before + step) / (2.0 * step)
+            f = body_f[b]
+            body_f[b] = wp.spatial_vector(
+                c * wp.spatial_top(f), c * wp.spatial_bottom(f) + ((c - 1.0) * body_mass[b]) * gravity
+            )
+
+
+@wp.kernel
+def copy_split_copies(
+    copy_split: wp.array(dtype=wp.int32),
+    src_q: wp.array(dtype=wp.transform),
+    src_qd: wp.array(dtype=wp.spatial_vector),
+    src_qd_prev: wp.array(dtype=wp.spatial_vector),
+    src_qd_last: wp.array(dtype=wp.spatial_vector),
+    src_multiplier: wp.array(dtype=wp.spatial_vector),
+    bodies_per_copy: int,
+    hinges_per_copy: int,
+    # outputs
+    dst_q: wp.array(dtype=wp.transform),
+    dst_qd: wp.array(dtype=wp.spatial_vector),
+    dst_qd_prev: wp.array(dtype=wp.spatial_vector),
+    dst_qd_last: wp.array(dtype=wp.spatial_vector),
+    dst_multiplier: wp.array(dtype=wp.spatial_vector),
+):
+    """Copies the pose, twist, twist history and hinge multipliers of every copy with ``copy_split`` set."""
+    n = wp.tid()
+    if copy_split[n] != 0:
+        for k in range(bodies_per_copy):
+            b = n * bodies_per_copy + k
+            dst_q[b] = src_q[b]
+            dst_qd[b] = src_qd[b]
+            dst_qd_prev[b] = src_qd_prev[b]
+            dst_qd_last[b] = src_qd_last[b]
+        for h in range(hinges_per_copy):
+            j = n * hinges_per_copy + h
+            dst_multiplier[j] = src_multiplier[j]
+
+
+@wp.kernel
+def store_split(
+    copy_split: wp.array(dtype=wp.int32),
+    # outputs
+    copy_split_before: wp.array(dtype=wp.int32),
+):
+    """Keeps which copies' last step was split (the next step's :func:`scale_kick` reads it)."""
+    n = wp.tid()
+    copy_split_before[n] = copy_split[n]

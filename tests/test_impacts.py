@@ -1,0 +1,159 @@
+"""Refined impacts (``[simulation] impacts = "refined"``): a step that brings a hinge onto a hard limit, taken again in
+substeps, against the plain step on a hinged pair slammed into its limit; the plain step's bits where nothing
+impacts; copies independent of the batch; the recorded (replayed) step equal to the eager one; the options'
+checks."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tests.test_timestep import pose
+from warp_animats import mesh, physics
+from warp_animats.physics import SolverConfig
+from warp_animats.water import Water
+from warp_animats.world import World
+
+PLATE = mesh.box((0.04, 0.005, 0.03), segments=1)
+
+
+def slammed_pair(impacts, *, copies=1, lower=-0.15, solver="direct", device="cpu"):
+    """Two plates in water hinged about z with a spring toward 0 (explicit, about 16 Hz), a hard lower limit."""
+    bodies = [physics.BodyDef("a", PLATE, 1000.0), physics.BodyDef("b", PLATE, 1000.0, position=(-0.04, 0.0, 0.0))]
+    hinges = [
+        physics.HingeDef("j", 0, 1, anchor=(-0.02, 0.0, 0.0), axis=(0.0, 0.0, 1.0), drive_ke=0.004,
+                         limit_lower=lower, limit_upper=1.0)
+    ]
+    return World(bodies, hinges, water=Water(drag_rule="exact"), copies=copies, device=device, zero_order_hold=True,
+                 solver=SolverConfig(solver=solver, impacts=impacts))
+
+
+def swing(world, dt, theta0=0.4, seconds=0.2):
+    """Released at rest bent by ``theta0``: the hinge angle and the bodies' centres every 20 ms, [samples, 1 + 6]."""
+    pose(world.state, theta0)
+    world.control.hold()  # at rest before: the first kick is half the spring's
+    out, every = [], round(0.02 / dt)
+    for n in range(round(seconds / dt)):
+        world.step(dt)
+        if (n + 1) % every == 0:
+            out.append(np.concatenate([world.hinge_angles()[0, :1], world.com_positions()[0].ravel()]))
+    return np.array(out, dtype=np.float64)
+
+
+@pytest.mark.parametrize("solver", ["direct", "gauss_seidel"])
+def test_refined_impacts_shrink_the_error_of_a_pair_slammed_into_its_limit(solver):
+    # released from 0.4 rad, the pair swings through 0 onto its -0.15-rad limit in its first half period (~30 ms),
+    # then rings above it; the hinge angle every 20 ms against a run at 0.25 ms with the same mode
+    dts = (4e-3, 2e-3)
+    err = {}
+    for mode in ("step", "refined"):
+        ref = swing(slammed_pair(mode, solver=solver), 2.5e-4)
+        assert np.isfinite(ref).all()
+        err[mode] = [np.abs(swing(slammed_pair(mode, solver=solver), dt)[:, 0] - ref[:, 0]).max() for dt in dts]
+    # measured (8 substeps, both solvers): the plain step 4.8e-2 and 3.3e-2 rad (1 ms: 1.2e-2), refined 6.7e-3 and
+    # 3.3e-3 (1 ms: 1.0e-3): 7x and 10x less, the error of an impact resolved at the end of a step dt / 8 long (still
+    # first order: 2.0x and 3.1x a halving); 3 leaves room for the rest of the step's error
+    for plain, refined in zip(err["step"], err["refined"]):
+        assert refined < plain / 3.0, err
+
+
+def test_where_nothing_impacts_refined_is_the_plain_step_bit_for_bit():
+    runs = [swing(slammed_pair(mode, lower=-1.0), 2e-3) for mode in ("step", "refined")]
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_a_copys_result_does_not_depend_on_the_other_copies():
+    # copy 0 slams into its limit, copy 1 (released from 0.1 rad) never reaches it: alone or together, the same bits
+    alone = []
+    for theta0 in (0.4, 0.1):
+        w = slammed_pair("refined")
+        pose(w.state, theta0)
+        alone.append(w.state.body_q.numpy().copy())
+    both = slammed_pair("refined", copies=2)
+    both.state.body_q.assign(np.concatenate(alone))
+    singles = []
+    for q in alone:
+        w = slammed_pair("refined")
+        w.state.body_q.assign(q)
+        singles.append(w)
+    for w in (*singles, both):
+        w.control.hold()
+        for _ in range(60):
+            w.step(2e-3)
+    q = both.state.body_q.numpy()
+    np.testing.assert_array_equal(q[:2], singles[0].state.body_q.numpy())
+    np.testing.assert_array_equal(q[2:], singles[1].state.body_q.numpy())
+    assert singles[0].hinge_angles()[0, 0] != singles[1].hinge_angles()[0, 0]
+
+
+def test_the_replayed_step_is_the_eager_one(monkeypatch):
+    from warp_animats import rollout
+    from warp_animats.scene import load_scene
+
+    base = load_scene("plate_fish")
+    sim = dataclasses.replace(base.simulation, dt=0.0025, substeps=8, episode_seconds=0.6, impacts="refined")
+    water = dataclasses.replace(base.water, drag_integration="explicit")
+    scene = dataclasses.replace(base, simulation=sim, water=water)
+    no = scene.n_outputs
+
+    def wave(t):  # 12.5 Hz, a 0.5: the tail slams its limits every stroke
+        return 0.5 + 0.5 * np.sin(2.0 * np.pi * 12.5 * t - np.arange(no)[None, :])
+
+    replayed = rollout.Evaluator(scene, capacity=1, device="cpu").evaluate_open_loop(wave, count=1).fitness
+
+    def eager(self):
+        w = self.world
+        for _ in range(self.scene.simulation.substeps):
+            w.physics.step(w.state, w.next_state, w.control, self.scene.simulation.dt)
+            w.state.assign(w.next_state)
+
+    monkeypatch.setattr(rollout.Evaluator, "_physics", eager)
+    ev = rollout.Evaluator(scene, capacity=1, device="cpu")
+    np.testing.assert_array_equal(ev.evaluate_open_loop(wave, count=1).fitness, replayed)
+    assert ev.world.physics._impacts.copy_split_before is not None
+
+
+def test_the_options_are_checked_and_named():
+    with pytest.raises(ValueError, match="impacts"):
+        SolverConfig(impacts="exact")
+    with pytest.raises(ValueError, match="impact_substeps"):
+        SolverConfig(impacts="refined", impact_substeps=0)
+    with pytest.raises(ValueError, match=r"impacts = 'refined'.*drag_integration = 'explicit'"):
+        bodies = [physics.BodyDef("a", PLATE, 1000.0), physics.BodyDef("b", PLATE, 1000.0, position=(-0.04, 0, 0))]
+        hinges = [physics.HingeDef("j", 0, 1, anchor=(-0.02, 0.0, 0.0), axis=(0.0, 0.0, 1.0))]
+        World(bodies, hinges, water=Water(drag_integration="implicit"), device="cpu",
+              solver=SolverConfig(solver="direct", impacts="refined"))
+
+
+def test_a_scene_takes_the_option_and_names_a_bad_one(tmp_path):
+    from warp_animats.scene import SceneError, load_scene
+    from warp_animats.scene.parse import scene_path
+
+    text = scene_path("plate_fish").read_text()
+    text = text.replace('\ndrag_integration = "implicit"', '\ndrag_integration = "explicit"')
+    good = tmp_path / "fish.toml"
+    refined = '\njoint_solver = "direct"\nimpacts = "refined"\nimpact_substeps = 4'
+    good.write_text(text.replace('\njoint_solver = "direct"', refined))
+    sim = load_scene(str(good)).simulation
+    assert (sim.impacts, sim.impact_substeps) == ("refined", 4)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace('\njoint_solver = "direct"', '\njoint_solver = "direct"\nimpacts = "located"'))
+    with pytest.raises(SceneError, match="impacts"):
+        load_scene(str(bad))
+
+
+def test_the_step_study_takes_refined_impacts_and_names_what_they_need(capsys):
+    from warp_animats.experiments.timestep import main
+
+    args = ["--dts", "0.005", "--seconds", "0.4", "--amplitude", "0.5", "--frequency", "12.5",
+            "--drag-integration", "explicit"]
+    fitness = {}
+    for mode in ("step", "refined"):
+        assert main([*args, "--impacts", mode]) == 0
+        out = capsys.readouterr().out
+        assert ("impacts refined" in out) == (mode == "refined")
+        fitness[mode] = float(next(line for line in out.splitlines() if line.split()[:1] == ["0.005"]).split()[2])
+    assert fitness["refined"] != fitness["step"]  # the tail slams its limits within 0.4 s
+    with pytest.raises(SystemExit) as err:
+        main(["--dts", "0.005", "--impacts", "refined"])  # the scene's implicit drag
+    assert err.value.code == 2 and "--drag-integration explicit" in capsys.readouterr().err

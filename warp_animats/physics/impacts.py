@@ -1,0 +1,150 @@
+"""Hard-limit impacts in refined steps (``SolverConfig.impacts = "refined"``, ``[simulation] impacts``).
+
+A step resolves an inelastic impact on a hard limit at its end, which makes impacts first order in the step (the
+velocity-dependent forces jump with the velocity, the chain's mass changes with its shape, a contact releases a step
+late). With ``"refined"``, every copy whose step brought a hinge onto a hard limit from inside takes that step again
+from its start in ``SolverConfig.impact_substeps`` substeps ``h = dt / K``, the kicks kept those of a variable-step
+Verlet (``kernels/impacts.py``): the impact's error is then that of a step ``h``, still first order, ``K`` times
+smaller, while the steps without impacts keep their second order at ``dt``. Guarantees: a copy with no new impact in
+a step and none in the step before gets exactly the values of ``impacts = "step"``; a copy's result does not depend
+on the other copies; one thread owns what it writes. The substeps run for every copy and their results are kept for
+the copies that impacted: on the CPU only in steps where some copy impacted (a host check), on CUDA in every step (a
+captured graph cannot branch on the device's values), so a batch pays about ``1 + K`` times in such steps. Force terms
+(``PhysicsStep.force_terms``) are called at every substep too.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..kernels import impacts as impact_kernels
+from ..scene.spec import IMPACT_MODES
+
+__all__ = ["IMPACT_MODES", "ImpactSplit"]
+
+
+class ImpactSplit:
+    """The arrays of refined impacts for one model: which copies split their step, and the substeps' states.
+
+    Args:
+        model: The model (:class:`~warp_animats.physics.Model`).
+        control: The control the physics steps read (its commands and targets are shared with the substeps'; the
+            substeps keep their own zero-order hold).
+        substeps: Substeps of a split step.
+
+    Attributes:
+        copy_split: 1 where the copy's last step was split, int32 [copies] (written by every step).
+        copy_split_before: The same for the step before it, int32 [copies] (what the kick scaling reads).
+        work: The two states the substeps run between.
+        control: The substeps' control.
+    """
+
+    def __init__(self, model, control, *, substeps: int):
+        self.model = model
+        self.substeps = int(substeps)
+        d = model.device
+        self.copy_split = wp.zeros(model.copies, dtype=wp.int32, device=d)
+        self.copy_split_before = wp.zeros(model.copies, dtype=wp.int32, device=d)
+        self.work = (model.state(), model.state())
+        hold = control.command_prev is not None
+        self.control = type(control)(
+            hinge_target=control.hinge_target,
+            command=control.command,
+            command_count=control.command_count,
+            command_prev=wp.zeros_like(control.command_prev) if hold else None,
+            hinge_target_prev=wp.zeros_like(control.hinge_target_prev) if hold else None,
+        )
+
+    def reset(self) -> None:
+        """Forgets which copies split (a state set from outside: no step wrote it)."""
+        self.copy_split.zero_()
+        self.copy_split_before.zero_()
+
+    def save_controls(self, control) -> None:
+        """The zero-order hold the step starts from, for the substeps' first kick (before the step stores its own)."""
+        if control.command_prev is not None:
+            wp.copy(self.control.command_prev, control.command_prev)
+            wp.copy(self.control.hinge_target_prev, control.hinge_target_prev)
+
+    def scale(self, state, dt: float, step: float, *, record: bool):
+        """The launch scaling ``state.body_f`` for a step of length ``step`` after the step that wrote ``state``."""
+        m = self.model
+        return wp.launch(
+            impact_kernels.scale_kick,
+            dim=m.body_count,
+            inputs=[
+                state.body_qd,
+                state.body_qd_last,
+                self.copy_split_before,
+                m.body_mass,
+                wp.vec3(*m.gravity),
+                m.bodies_per_copy,
+                self.substeps,
+                float(dt),
+                float(step),
+            ],
+            outputs=[state.body_f],
+            device=m.device,
+            record_cmd=record,
+        )
+
+    def detect(self, state_in, state_out, *, record: bool):
+        """The launch setting ``copy_split`` from the step ``state_in`` -> ``state_out``."""
+        m = self.model
+        return wp.launch(
+            impact_kernels.eval_new_impacts,
+            dim=m.copies,
+            inputs=[
+                state_in.body_q,
+                state_out.body_q,
+                m.hinge_parent,
+                m.hinge_child,
+                m.hinge_X_p,
+                m.hinge_X_c,
+                m.hinge_axis,
+                m.hinge_lower,
+                m.hinge_upper,
+                m.hinge_limit_ke,
+                m.hinges_per_copy,
+            ],
+            outputs=[self.copy_split],
+            device=m.device,
+            record_cmd=record,
+        )
+
+    def copy_back(self, src, dst, *, record: bool):
+        """The launch writing the substeps' end state ``src`` over ``dst`` for the copies that split."""
+        m = self.model
+        return wp.launch(
+            impact_kernels.copy_split_copies,
+            dim=m.copies,
+            inputs=[
+                self.copy_split,
+                src.body_q,
+                src.body_qd,
+                src.body_qd_prev,
+                src.body_qd_last,
+                src.hinge_multiplier,
+                m.bodies_per_copy,
+                m.hinges_per_copy,
+            ],
+            outputs=[dst.body_q, dst.body_qd, dst.body_qd_prev, dst.body_qd_last, dst.hinge_multiplier],
+            device=m.device,
+            record_cmd=record,
+        )
+
+    def store(self, *, record: bool):
+        """The launch keeping ``copy_split`` for the next step's kick scaling."""
+        m = self.model
+        return wp.launch(
+            impact_kernels.store_split,
+            dim=m.copies,
+            inputs=[self.copy_split],
+            outputs=[self.copy_split_before],
+            device=m.device,
+            record_cmd=record,
+        )
+
+    def any_split(self) -> bool:
+        """Whether some copy split its last step (reads the device)."""
+        return bool(self.copy_split.numpy().any())
