@@ -80,8 +80,10 @@ def store_projected_twist(
     body_qd_last[b] = qd
 
 
-def _hinge_solver(added_mass: bool):
-    """``solve_hinges`` (scalar inverse masses) or, with ``added_mass``, ``solve_hinges_added_mass`` (3x3)."""
+def _hinge_solver(added_mass: bool, masked: bool = False, module=None):
+    """``solve_hinges`` (scalar inverse masses) or, with ``added_mass``, ``solve_hinges_added_mass`` (3x3); with
+    ``masked`` a copy whose ``copy_mask`` is 0 does nothing (``kernels/impacts.py`` builds those, in its ``module``:
+    the unmasked kernels ignore ``copy_mask`` and compile without them)."""
 
     def solve_hinges(
         body_q_prev: wp.array(dtype=wp.transform),
@@ -103,6 +105,7 @@ def _hinge_solver(added_mass: bool):
         hinges_per_copy: int,
         bodies_per_copy: int,
         iterations: int,
+        copy_mask: wp.array(dtype=wp.int32),
         dt: float,
         # outputs
         hinge_lambda: wp.array(dtype=float),
@@ -116,6 +119,9 @@ def _hinge_solver(added_mass: bool):
         body_qd_last: wp.array(dtype=wp.spatial_vector),
     ):
         n = wp.tid()
+        if wp.static(masked):
+            if copy_mask[n] == 0:
+                return
         h0 = n * hinges_per_copy
         for h in range(hinges_per_copy):
             hinge_lambda[h0 + h] = 0.0
@@ -245,7 +251,8 @@ def _hinge_solver(added_mass: bool):
         for k in range(bodies_per_copy):
             store_projected_twist(b0 + k, dt, body_dx, body_dphi, body_qd_start, body_qd, body_qd_prev, body_qd_last)
 
-    return wp.Kernel(solve_hinges, key="solve_hinges_added_mass" if added_mass else "solve_hinges")
+    key = "solve_hinges_added_mass" if added_mass else "solve_hinges"
+    return wp.Kernel(solve_hinges, key=key + ("_masked" if masked else ""), module=module)
 
 
 #: The projection with scalar inverse masses (``body_eff_inv_mass`` and ``body_inv_mass_w`` unread) and, for a

@@ -101,9 +101,11 @@ def matrix_kind(kind: int):
     return m
 
 
-def _direct_solver(added_mass: bool, mass6: bool = False):
+def _direct_solver(added_mass: bool, mass6: bool = False, masked: bool = False, module=None):
     """``solve_hinges_direct`` (scalar inverse masses), with ``added_mass`` ``solve_hinges_direct_added_mass``, with
-    ``mass6`` ``solve_hinges_direct_mass6`` (each body's world-frame 6x6 inverse mass ``body_inv_mass6``)."""
+    ``mass6`` ``solve_hinges_direct_mass6`` (each body's world-frame 6x6 inverse mass ``body_inv_mass6``); with
+    ``masked`` a copy whose ``copy_mask`` is 0 does nothing (``kernels/impacts.py`` builds those, in its ``module``:
+    the unmasked kernels ignore ``copy_mask`` and compile without them)."""
 
     def solve_hinges_direct(
         body_q_prev: wp.array(dtype=wp.transform),
@@ -133,6 +135,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         newton_tolerance: float,
         relinearize_after: int,
         scratch_slots: int,
+        copy_mask: wp.array(dtype=wp.int32),
         dt: float,
         # outputs
         hinge_lambda: wp.array(dtype=float),
@@ -159,6 +162,9 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
         hinge_multiplier: wp.array(dtype=wp.spatial_vector),
     ):
         n = wp.tid()
+        if wp.static(masked):
+            if copy_mask[n] == 0:
+                return
         nh = hinges_per_copy
         h0 = n * nh
         b0 = n * bodies_per_copy
@@ -499,7 +505,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False):
             store_projected_twist(b, dt, body_dx, body_dphi, body_qd_start, body_qd, body_qd_prev, body_qd_last)
 
     key = "solve_hinges_direct" + ("_mass6" if mass6 else ("_added_mass" if added_mass else ""))
-    return wp.Kernel(solve_hinges_direct, key=key)
+    return wp.Kernel(solve_hinges_direct, key=key + ("_masked" if masked else ""), module=module)
 
 
 #: The direct projection with scalar inverse masses (``body_eff_inv_mass`` and ``body_inv_mass_w`` unread) and, for

@@ -10,6 +10,7 @@ the one before is untouched. One thread per copy or body; no atomics.
 
 import warp as wp
 
+from . import articulation, articulation_direct, water
 from .joints import hinge_angle
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
@@ -142,3 +143,14 @@ def store_split(
     """Keeps which copies' last step was split (the next step's :func:`scale_kick` reads it)."""
     n = wp.tid()
     copy_split_before[n] = copy_split[n]
+
+
+#: The substeps' water and hinge projections, masked to the copies that split (``copy_mask``): the step's kernels with
+#: a copy whose mask is 0 returning at once, compiled in this module so that the step's own do not grow.
+_MODULE = wp.get_module(__name__)
+eval_water_centroid_masked = water._water_kernel(False, False, masked=True, module=_MODULE)
+eval_water_exact_masked = water._water_kernel(True, False, masked=True, module=_MODULE)
+solve_hinges_masked = articulation._hinge_solver(False, masked=True, module=_MODULE)
+solve_hinges_added_mass_masked = articulation._hinge_solver(True, masked=True, module=_MODULE)
+solve_hinges_direct_masked = articulation_direct._direct_solver(False, masked=True, module=_MODULE)
+solve_hinges_direct_added_mass_masked = articulation_direct._direct_solver(True, masked=True, module=_MODULE)

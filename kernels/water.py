@@ -385,13 +385,14 @@ def triangle_wrench_exact(
     return w
 
 
-def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False):
+def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False, masked: bool = False, module=None):
     """``eval_water`` with its drag rule fixed when it compiles (``exact``: ``triangle_wrench_exact``) and, with
     ``jacobian``, each body's drag Jacobian (body frame) written to ``body_drag_jac`` (unread without). With
     ``planar_only`` (exact, with the Jacobian) every body takes the fast path and the general one is not compiled:
     for a launch where the fast path's conditions hold for every body whatever its pose (no surface, no
     per-triangle pressure, no linear drag or skin friction; ``water.eval_water`` picks it), the same results bit
-    for bit in a smaller function."""
+    for bit in a smaller function. With ``masked`` a body whose copy's ``copy_mask`` is 0 does nothing
+    (``kernels/impacts.py`` builds those, in its ``module``: the others ignore ``copy_mask``)."""
 
     def eval_water(
         body_q: wp.array(dtype=wp.transform),
@@ -424,6 +425,8 @@ def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False):
         c_lin: float,
         c_skin: float,
         overwrite: int,
+        copy_mask: wp.array(dtype=wp.int32),
+        mask_bodies_per_copy: int,
         # outputs
         body_f: wp.array(dtype=wp.spatial_vector),
         body_drag_jac: wp.array(dtype=wp.spatial_matrix),
@@ -435,6 +438,9 @@ def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False):
         form: over a closed mesh the exact per-triangle integral is ``rho V g`` up through the centroid of volume.
         """
         b = wp.tid()
+        if wp.static(masked):
+            if copy_mask[b // mask_bodies_per_copy] == 0:
+                return
         X = body_q[b]
         rot = wp.transform_get_rotation(X)
         qd = body_qd[b]
@@ -541,8 +547,8 @@ def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False):
             body_f[b] = body_f[b] + wp.spatial_vector(torque, force)
 
     key = ("eval_water_exact" if exact else "eval_water_centroid") + ("_implicit" if jacobian else "")
-    key += "_planar" if planar_only else ""
-    return wp.Kernel(eval_water, key=key)
+    key += ("_planar" if planar_only else "") + ("_masked" if masked else "")
+    return wp.Kernel(eval_water, key=key, module=module)
 
 
 #: The water kernel of each drag rule (``Water.drag_rule``): same arguments; the ``_implicit`` ones also write the

@@ -157,3 +157,32 @@ def test_the_step_study_takes_refined_impacts_and_names_what_they_need(capsys):
     with pytest.raises(SystemExit) as err:
         main(["--dts", "0.005", "--impacts", "refined"])  # the scene's implicit drag
     assert err.value.code == 2 and "--drag-integration explicit" in capsys.readouterr().err
+
+
+def test_the_masked_water_and_projections_compute_only_the_masked_in_copies():
+    import warp as wp
+
+    from warp_animats.water import eval_water
+
+    for solver in ("direct", "gauss_seidel"):
+        w = slammed_pair("refined", copies=2, solver=solver)
+        q = w.state.body_q.numpy()
+        q[2:, 0] += 0.01  # copy 1 elsewhere, its hinge 1 cm apart: the projection has work in both copies
+        q[3, 0] += 0.01
+        w.state.body_q.assign(q)
+        w.state.body_qd.assign(np.tile([[0.0, 0.0, 3.0, 0.1, 0.0, 0.0]], (4, 1)).astype(np.float32))
+        model, mask = w.model, wp.array([1, 0], dtype=wp.int32, device="cpu")
+        full, part = w.model.state(), w.model.state()
+        for out, m in ((full, None), (part, mask)):
+            w.state.body_f.fill_(7.0)  # a sentinel the masked water must leave
+            eval_water(w.water, w.triangles, w.state.body_q, w.state.body_qd, model.body_com, w.state.body_f,
+                       overwrite=True, mask=None if m is None else (m, model.bodies_per_copy))
+            f = w.state.body_f.numpy().copy()
+            w.physics.solver.step(w.state, out, w.control, 2e-3, mask=m)
+            if m is None:
+                f_full = f
+            else:
+                np.testing.assert_array_equal(f[:2], f_full[:2])  # the copy in the mask: the same bits
+                assert (f[2:] == 7.0).all()  # the other: untouched
+        np.testing.assert_array_equal(part.body_q.numpy()[:2], full.body_q.numpy()[:2])
+        assert np.abs(part.body_q.numpy()[2:] - full.body_q.numpy()[2:]).max() > 1e-4  # copy 1: not projected

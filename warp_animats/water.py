@@ -19,6 +19,7 @@ import numpy as np
 import warp as wp
 
 from . import mesh as meshlib
+from .kernels import impacts as impact_kernels
 from .kernels import water as water_kernels
 from .kernels import water_implicit as water_implicit_kernels
 from .mesh import TriangleSurface
@@ -208,6 +209,7 @@ def eval_water(
     pressure: str = "auto",
     overwrite: bool = False,
     drag_jac: wp.array | None = None,
+    mask: tuple[wp.array, int] | None = None,
     record: bool = False,
 ) -> list | None:
     """Adds drag and buoyancy of every triangle to ``body_f`` (torque about the centre of mass, force; world).
@@ -227,6 +229,8 @@ def eval_water(
         overwrite: Store the water wrench into ``body_f`` instead of adding it (no need to clear it first).
         drag_jac: Optional output, spatial_matrix [B]: each body's pressure-drag Jacobian ``dF/d(omega, v)`` in its
             body frame (rows and columns angular then linear; N s/m, N s, N m s), for :func:`eval_implicit_drag`.
+        mask: Optional ``(copy_mask, bodies_per_copy)``: only the bodies of copies whose int32 mask is nonzero are
+            computed, the others' ``body_f`` left as it was (the substeps of refined impacts; no ``drag_jac``).
         record: Return the launch (in a list) as a ``wp.Launch`` object, not run, for replay with ``.launch()``.
 
     Returns:
@@ -246,6 +250,13 @@ def eval_water(
     kernel = _WATER_KERNELS[(water.drag_rule, drag_jac is not None)]
     if kernel is water_kernels.eval_water_exact_implicit and _always_planar(water, has_surface, mode):
         kernel = water_kernels.eval_water_exact_implicit_planar  # the same results, without the general path
+    if mask is not None:
+        if drag_jac is not None:
+            raise ValueError("eval_water: a mask is for the explicit drag only (no drag_jac)")
+        kernel = impact_kernels.eval_water_exact_masked if water.drag_rule == "exact" else (
+            impact_kernels.eval_water_centroid_masked
+        )
+    copy_mask, mask_bodies = mask if mask is not None else (_no_mask(device), 1)
     launch = wp.launch(
         kernel,
         dim=tris.body_count,
@@ -280,6 +291,8 @@ def eval_water(
             float(water.linear_drag),
             float(water.skin_friction),
             int(overwrite),
+            copy_mask,
+            int(mask_bodies),
         ],
         outputs=[body_f, drag_jac if drag_jac is not None else _no_jacobian(device)],
         device=device,
@@ -297,6 +310,17 @@ def _always_planar(water: Water, has_surface: int, mode: int) -> bool:
 
 
 _NO_JACOBIAN = {}
+
+
+_NO_MASK = {}
+
+
+def _no_mask(device) -> wp.array:
+    """A one-entry mask the unmasked kernels are given (and never read)."""
+    key = str(device)
+    if key not in _NO_MASK:
+        _NO_MASK[key] = wp.ones(1, dtype=wp.int32, device=device)
+    return _NO_MASK[key]
 
 
 def _no_jacobian(device) -> wp.array:

@@ -7,10 +7,12 @@ from its start in ``SolverConfig.impact_substeps`` substeps ``h = dt / K``, the 
 Verlet (``kernels/impacts.py``): the impact's error is then that of a step ``h``, still first order, ``K`` times
 smaller, while the steps without impacts keep their second order at ``dt``. Guarantees: a copy with no new impact in
 a step and none in the step before gets exactly the values of ``impacts = "step"``; a copy's result does not depend
-on the other copies; one thread owns what it writes. The substeps run for every copy and their results are kept for
-the copies that impacted: on the CPU only in steps where some copy impacted (a host check), on CUDA in every step (a
-captured graph cannot branch on the device's values), so a batch pays about ``1 + K`` times in such steps. Force terms
-(``PhysicsStep.force_terms``) are called at every substep too.
+on the other copies; one thread owns what it writes. The substeps' water and hinge projection are masked to the
+copies that impacted (``kernels/impacts.py``'s masked variants: a masked thread returns at once); the rest of a
+substep (force velocity, muscles, hinge torques, the unconstrained step) runs for every copy, its results kept only
+where a copy impacted. They run on the CPU only in steps where some copy impacted (a host check), on CUDA in every
+step (a captured graph cannot branch on the device's values). Force terms (``PhysicsStep.force_terms``) are called
+at every substep too.
 """
 
 from __future__ import annotations

@@ -22,6 +22,7 @@ import warp as wp
 from .. import added_mass
 from ..kernels import articulation as articulation_kernels
 from ..kernels import articulation_direct as direct_kernels
+from ..kernels import impacts as impact_kernels
 from ..scene.spec import IMPACT_MODES, JOINT_SOLVERS
 from . import backend
 from .model import Model
@@ -103,6 +104,7 @@ class Solver:
         self._inv_mass_w = wp.zeros(n, dtype=wp.mat33, device=d) if model.has_added_mass else None
         self.inverse_mass6: wp.array | None = None
         self._no_mass6 = wp.zeros(1, dtype=wp.spatial_matrix, device=d)
+        self._no_mask = wp.ones(1, dtype=wp.int32, device=d)  # what the unmasked projections are given, unread
         if self.config.solver == "direct":  # the direct solve's per-copy scratch (rows, their Jacobians, a matrix)
             nh = max(model.hinge_count, 1)
             self._limit_lambda = wp.zeros(nh, dtype=float, device=d)
@@ -136,15 +138,18 @@ class Solver:
             # each body's iterate (centre of mass, rotation), by slot
             self._iterate = wp.zeros(self._scratch_slots * model.bodies_per_copy, dtype=wp.transform, device=d)
 
-    def step(self, state_in: State, state_out: State, control: Control, dt: float) -> None:
-        """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the wrenches in ``state_in.body_f``."""
-        self._launches(state_in, state_out, control, dt, record=False)
+    def step(self, state_in: State, state_out: State, control: Control, dt: float, *, mask=None) -> None:
+        """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the wrenches in ``state_in.body_f``.
 
-    def record_step(self, state_in: State, state_out: State, control: Control, dt: float) -> list:
+        ``mask``: optional int32 [copies]; the hinges of a copy whose entry is 0 are not projected (its ``state_out``
+        is then the unconstrained step's: for work whose result is thrown away, the substeps of refined impacts)."""
+        self._launches(state_in, state_out, control, dt, record=False, mask=mask)
+
+    def record_step(self, state_in: State, state_out: State, control: Control, dt: float, *, mask=None) -> list:
         """The launches of :meth:`step`, recorded (``wp.Launch`` objects to replay with ``.launch()``)."""
-        return self._launches(state_in, state_out, control, dt, record=True)
+        return self._launches(state_in, state_out, control, dt, record=True, mask=mask)
 
-    def _launches(self, state_in, state_out, control, dt, *, record):
+    def _launches(self, state_in, state_out, control, dt, *, record, mask=None):
         m = self.model
         if m.has_added_mass:  # effective 3x3 masses (docs/design/added_mass.md); the default path is untouched
             out = [added_mass.integrate_bodies_added_mass(m, state_in, state_out, dt, record=record)]
@@ -201,19 +206,28 @@ class Solver:
             )
         if self.config.solver == "direct":  # kernels/articulation_direct.py, with its scratch arrays
             kernel = direct_kernels.solve_hinges_direct_added_mass if added else direct_kernels.solve_hinges_direct
+            if mask is not None:
+                masked = impact_kernels.solve_hinges_direct_added_mass_masked, impact_kernels.solve_hinges_direct_masked
+                kernel = masked[0] if added else masked[1]
             mass6 = self._no_mass6
             if self.inverse_mass6 is not None:
+                if mask is not None:
+                    raise ValueError("Solver: a mask needs the explicit drag (no inverse_mass6)")
                 kernel, mass6 = direct_kernels.solve_hinges_direct_mass6, self.inverse_mass6
             inputs.insert(6, mass6)
             c = self.config
             inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier, self._limit_half, *sizes,
-                       c.newton_iterations, float(c.newton_tolerance), c.newton_relinearize_after, self._scratch_slots]
+                       c.newton_iterations, float(c.newton_tolerance), c.newton_relinearize_after, self._scratch_slots,
+                       self._no_mask if mask is None else mask]
             scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_axes, self._block_move,
                        self._block_matrix, self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
             outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate, state_out.hinge_multiplier]
         else:
             kernel = articulation_kernels.solve_hinges_added_mass if added else articulation_kernels.solve_hinges
-            inputs += [*sizes, self.config.iterations]
+            if mask is not None:
+                masked = impact_kernels.solve_hinges_added_mass_masked, impact_kernels.solve_hinges_masked
+                kernel = masked[0] if added else masked[1]
+            inputs += [*sizes, self.config.iterations, self._no_mask if mask is None else mask]
             outputs = [self._lambda, *outputs]
         out.append(
             wp.launch(

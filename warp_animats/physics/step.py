@@ -127,7 +127,7 @@ class PhysicsStep:
         """Evaluates the forces of a step from ``state`` into ``state.body_f`` (and the muscles' readings)."""
         self._forces(state, control, record=False)
 
-    def _forces(self, state, control, *, record) -> dict[str, list]:
+    def _forces(self, state, control, *, record, mask=None) -> dict[str, list]:
         m = self.model
         parts = {
             "force_velocity": [
@@ -147,6 +147,7 @@ class PhysicsStep:
             parts["water"] = eval_water(
                 self.water, self.triangles, state.body_q, qd, m.body_com, state.body_f,
                 overwrite=True, drag_jac=self.drag_jac, record=record,
+                mask=None if mask is None else (mask, m.bodies_per_copy),
             )
         else:
             parts["water"] = [HostCall(state.body_f.zero_)]
@@ -203,7 +204,7 @@ class PhysicsStep:
             for i in range(k):
                 src, dst = imp.work[i % 2], imp.work[(i + 1) % 2]
                 kick = (imp, dt, h) if i == 0 else None
-                once = self._parts_once(src, dst, imp.control, h, record=record_sub, kick=kick)
+                once = self._parts_once(src, dst, imp.control, h, record=record_sub, kick=kick, mask=imp.copy_split)
                 sub += [x for v in once.values() for x in v]
             sub.append(imp.copy_back(imp.work[k % 2], state_out, record=record_sub))
             return sub
@@ -222,8 +223,8 @@ class PhysicsStep:
         parts["impacts"] = [detect, split, imp.store(record=True)]
         return parts
 
-    def _parts_once(self, state_in, state_out, control, dt, *, record, kick=None) -> dict[str, list]:
-        parts = self._forces(state_in, control, record=record)
+    def _parts_once(self, state_in, state_out, control, dt, *, record, kick=None, mask=None) -> dict[str, list]:
+        parts = self._forces(state_in, control, record=record, mask=mask)
         if kick is not None:  # refined impacts (split, dt, step): a kick after a step of another length scales
             scale = kick[0].scale(state_in, kick[1], kick[2], record=record)
             parts["force_terms"] = [*parts["force_terms"], scale] if record else []
@@ -234,9 +235,9 @@ class PhysicsStep:
             )
             parts["implicit_drag"] = launches or []
         if record:
-            parts["solver"] = self.solver.record_step(state_in, state_out, control, dt)
+            parts["solver"] = self.solver.record_step(state_in, state_out, control, dt, mask=mask)
         else:
-            self.solver.step(state_in, state_out, control, dt)
+            self.solver.step(state_in, state_out, control, dt, mask=mask)
         if control.command_prev is not None:  # the zero-order hold: what this step kicked with
             store = wp.launch(
                 muscle_kernels.store_controls,
