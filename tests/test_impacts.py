@@ -186,3 +186,24 @@ def test_the_masked_water_and_projections_compute_only_the_masked_in_copies():
                 assert (f[2:] == 7.0).all()  # the other: untouched
         np.testing.assert_array_equal(part.body_q.numpy()[:2], full.body_q.numpy()[:2])
         assert np.abs(part.body_q.numpy()[2:] - full.body_q.numpy()[2:]).max() > 1e-4  # copy 1: not projected
+
+
+def test_in_a_batch_each_copys_fitness_and_muscle_readings_are_its_own():
+    from warp_animats import rollout
+    from warp_animats.scene import load_scene
+
+    base = load_scene("plate_fish")
+    sim = dataclasses.replace(base.simulation, dt=0.0025, substeps=8, episode_seconds=0.4, impacts="refined")
+    water = dataclasses.replace(base.water, drag_integration="explicit")
+    scene = dataclasses.replace(base, simulation=sim, water=water)
+    lags = np.arange(scene.n_outputs)[None, :]
+    phases = np.array([[0.0], [2.0]])  # two strokes whose impacts fall in different steps
+
+    def waves(rows):
+        return lambda t: 0.5 + 0.5 * np.sin(2.0 * np.pi * 12.5 * t - lags + phases[rows])
+
+    batch = rollout.Evaluator(scene, capacity=2, device="cpu").evaluate_open_loop(waves([0, 1]), count=2, record=[0, 1])
+    for c in range(2):
+        alone = rollout.Evaluator(scene, capacity=1, device="cpu").evaluate_open_loop(waves([c]), count=1, record=[0])
+        assert batch.fitness[c] == alone.fitness[0]
+        np.testing.assert_array_equal(batch.recording.muscle_force[:, c], alone.recording.muscle_force[:, 0])

@@ -10,12 +10,14 @@ a step and none in the step before gets exactly the values of ``impacts = "step"
 on the other copies; one thread owns what it writes. The substeps' water and hinge projection are masked to the
 copies that impacted (``kernels/impacts.py``'s masked variants: a masked thread returns at once); the rest of a
 substep (force velocity, muscles, hinge torques, the unconstrained step) runs for every copy, its results kept only
-where a copy impacted. They run on the CPU only in steps where some copy impacted (a host check), on CUDA in every
-step (a captured graph cannot branch on the device's values). Force terms (``PhysicsStep.force_terms``) are called
-at every substep too.
+where a copy impacted (the muscles' readings stay the step's: the substeps read theirs into their own arrays). They
+run on the CPU only in steps where some copy impacted (a host check), on CUDA in every step (a captured graph cannot
+branch on the device's values). Force terms (``PhysicsStep.force_terms``) are called at every substep too.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import warp as wp
 
@@ -33,16 +35,26 @@ class ImpactSplit:
         control: The control the physics steps read (its commands and targets are shared with the substeps'; the
             substeps keep their own zero-order hold).
         substeps: Substeps of a split step.
+        muscles: The step's muscles (:class:`~warp_animats.muscles.MuscleArrays`, or None); the substeps evaluate
+            them into their own readings, so that the step's readings stay those of the step.
 
     Attributes:
         copy_split: 1 where the copy's last step was split, int32 [copies] (written by every step).
         copy_split_before: The same for the step before it, int32 [copies] (what the kick scaling reads).
         work: The two states the substeps run between.
         control: The substeps' control.
+        muscles: The substeps' muscles (or None).
     """
 
-    def __init__(self, model, control, *, substeps: int):
+    def __init__(self, model, control, *, substeps: int, muscles=None):
         self.model = model
+        # the substeps' muscles: the same muscles reading into their own arrays
+        self.muscles = None if muscles is None else dataclasses.replace(
+            muscles,
+            muscle_length=wp.zeros_like(muscles.muscle_length),
+            muscle_velocity=wp.zeros_like(muscles.muscle_velocity),
+            muscle_force=wp.zeros_like(muscles.muscle_force),
+        )
         self.substeps = int(substeps)
         d = model.device
         self.copy_split = wp.zeros(model.copies, dtype=wp.int32, device=d)

@@ -127,7 +127,8 @@ class PhysicsStep:
         """Evaluates the forces of a step from ``state`` into ``state.body_f`` (and the muscles' readings)."""
         self._forces(state, control, record=False)
 
-    def _forces(self, state, control, *, record, mask=None) -> dict[str, list]:
+    def _forces(self, state, control, *, record, mask=None, muscles=None) -> dict[str, list]:
+        muscles = self.muscles if muscles is None else muscles
         m = self.model
         parts = {
             "force_velocity": [
@@ -160,10 +161,10 @@ class PhysicsStep:
             )
             parts["water"] = [*(parts["water"] or []), kirchhoff]
         parts["muscles"] = (
-            eval_muscles(self.muscles, state.body_q, self.body_qd_force, m.body_com, control.command, state.body_f,
+            eval_muscles(muscles, state.body_q, self.body_qd_force, m.body_com, control.command, state.body_f,
                          command_prev=control.command_prev,
                          record=record)
-            if self.muscles is not None
+            if muscles is not None
             else []
         )
         parts["hinge_torques"] = [self._hinge_torques(state, control, record)] if m.hinge_count else []
@@ -188,7 +189,9 @@ class PhysicsStep:
         substeps (``physics.impacts``)."""
         imp = self._impacts
         if imp is None or imp.control.command is not control.command:
-            imp = self._impacts = ImpactSplit(self.model, control, substeps=self.solver.config.impact_substeps)
+            imp = self._impacts = ImpactSplit(
+                self.model, control, substeps=self.solver.config.impact_substeps, muscles=self.muscles
+            )
         k, h = imp.substeps, dt / imp.substeps
         hold = HostCall(imp.save_controls, control)
         if not record:
@@ -224,7 +227,9 @@ class PhysicsStep:
         return parts
 
     def _parts_once(self, state_in, state_out, control, dt, *, record, kick=None, mask=None) -> dict[str, list]:
-        parts = self._forces(state_in, control, record=record, mask=mask)
+        # the substeps' muscles read into their own arrays: the readings stay the step's
+        muscles = None if mask is None or self.muscles is None else self._impacts.muscles
+        parts = self._forces(state_in, control, record=record, mask=mask, muscles=muscles)
         if kick is not None:  # refined impacts (split, dt, step): a kick after a step of another length scales
             scale = kick[0].scale(state_in, kick[1], kick[2], record=record)
             parts["force_terms"] = [*parts["force_terms"], scale] if record else []
