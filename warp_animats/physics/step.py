@@ -65,7 +65,8 @@ class PhysicsStep:
     Attributes:
         force_terms: Extra forces, applied after the built-in ones in every step and every recording made after
             they were added.
-        body_qd_force: The twist at which the last evaluated forces read velocities, spatial_vector [B], world.
+        body_qd_force: The twist at which the last evaluated forces read velocities, spatial_vector [B], world
+            (after a step that refined impacts split: its last substep's, for every copy).
         added_mass_terms: Whether a model with added mass gets its Kirchhoff and Munk terms (default True; False
             only to measure their effect), read by every later step and recording.
         implicit_drag: Whether the water's drag is integrated linearly implicitly (``Water.drag_integration``).
