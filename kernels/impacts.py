@@ -5,7 +5,8 @@ from its start in ``K`` substeps (``physics.impacts``); :func:`copy_split_copies
 step's. The kicks stay those of a variable-step Verlet (the kick at a step's start spans half the step before and
 half the step after): :func:`scale_kick` scales a copy's forces, gravity included, by ``(h_before + h) / (2 h)``,
 ``h_before`` the step that wrote its state (``dt / K`` after a split, else ``dt``), so a step of the same length as
-the one before is untouched. One thread per copy or body; no atomics.
+the one before is untouched; with implicit drag :func:`eval_kick_lengths` gives the kick's length to its velocity
+change instead. One thread per copy or body; no atomics.
 """
 
 import warp as wp
@@ -104,6 +105,37 @@ def scale_kick(
 
 
 @wp.kernel
+def eval_kick_lengths(
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    body_qd_last: wp.array(dtype=wp.spatial_vector),
+    copy_split_before: wp.array(dtype=wp.int32),
+    bodies_per_copy: int,
+    substeps: int,
+    dt: float,
+    step: float,
+    # outputs
+    body_kick: wp.array(dtype=float),
+):
+    """Each body's kick length for a step of length ``step``, ``(h_before + step) / 2`` (implicit drag: the velocity
+    change it integrates; :func:`scale_kick` for explicit forces), ``step`` where the state is not a step's."""
+    b = wp.tid()
+    before = dt
+    if copy_split_before[b // bodies_per_copy] != 0:
+        before = dt / float(substeps)
+    kick = step
+    if before != step:
+        qd = body_qd[b]
+        last = body_qd_last[b]
+        same = True
+        for k in range(6):
+            if qd[k] != last[k]:
+                same = False
+        if same:
+            kick = 0.5 * (before + step)
+    body_kick[b] = kick
+
+
+@wp.kernel
 def copy_split_copies(
     copy_split: wp.array(dtype=wp.int32),
     src_q: wp.array(dtype=wp.transform),
@@ -150,7 +182,11 @@ def store_split(
 _MODULE = wp.get_module(__name__)
 eval_water_centroid_masked = water._water_kernel(False, False, masked=True, module=_MODULE)
 eval_water_exact_masked = water._water_kernel(True, False, masked=True, module=_MODULE)
+eval_water_centroid_implicit_masked = water._water_kernel(False, True, masked=True, module=_MODULE)
+eval_water_exact_implicit_masked = water._water_kernel(True, True, masked=True, module=_MODULE)
+eval_water_exact_implicit_planar_masked = water._water_kernel(True, True, planar_only=True, masked=True, module=_MODULE)
 solve_hinges_masked = articulation._hinge_solver(False, masked=True, module=_MODULE)
 solve_hinges_added_mass_masked = articulation._hinge_solver(True, masked=True, module=_MODULE)
 solve_hinges_direct_masked = articulation_direct._direct_solver(False, masked=True, module=_MODULE)
 solve_hinges_direct_added_mass_masked = articulation_direct._direct_solver(True, masked=True, module=_MODULE)
+solve_hinges_direct_mass6_masked = articulation_direct._direct_solver(False, True, masked=True, module=_MODULE)

@@ -119,6 +119,8 @@ def eval_implicit_drag(
     gravity: wp.vec3,
     added_mass: int,
     dt: float,
+    body_kick: wp.array(dtype=float),
+    kick_per_body: int,
     # outputs
     body_f: wp.array(dtype=wp.spatial_vector),
     body_inv_mass6: wp.array(dtype=wp.spatial_matrix),
@@ -130,6 +132,8 @@ def eval_implicit_drag(
     ``diag(I + D, m 1 + A)`` (``body_added_*`` read only then); then ``t' = R (M_w dw / dt + w x I w)``,
     ``f' = R (M_v dv / dt) - m g``. ``body_inv_mass6`` gets ``(M - dt J / 2)^-1`` in the world frame, the inverse
     mass with which the hinge projection moves the body (so that its impulses see the drag as the free step does).
+    With ``kick_per_body`` the velocity change spans ``body_kick[b]`` seconds instead of ``dt`` (a kick between steps
+    of unequal lengths, refined impacts: ``(M - k J / 2) dxi = k F``), the wrench still the one of a step ``dt``.
     """
     b = wp.tid()
     rot = wp.transform_get_rotation(body_q[b])
@@ -141,13 +145,16 @@ def eval_implicit_drag(
     gyro = wp.cross(wb, inertia * wb)
     tb = wp.quat_rotate_inv(rot, wp.spatial_top(f)) - gyro
     fb = wp.quat_rotate_inv(rot, wp.spatial_bottom(f) + m * gravity)
-    rhs = dt * wp.spatial_vector(tb, fb)
+    kick = dt
+    if kick_per_body != 0:
+        kick = body_kick[b]
+    rhs = kick * wp.spatial_vector(tb, fb)
     m_ang = inertia
     m_lin = wp.diag(wp.vec3(m))
     if added_mass != 0:
         m_ang = inertia + body_added_inertia[b]
         m_lin = m_lin + body_added_mass[b]
-    K = (-0.5 * dt) * body_drag_jac[b]
+    K = (-0.5 * kick) * body_drag_jac[b]
     for i in range(3):
         for j in range(3):
             K[i, j] = K[i, j] + m_ang[i, j]

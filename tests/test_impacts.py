@@ -17,14 +17,15 @@ from warp_animats.world import World
 PLATE = mesh.box((0.04, 0.005, 0.03), segments=1)
 
 
-def slammed_pair(impacts, *, copies=1, lower=-0.15, solver="direct", device="cpu"):
+def slammed_pair(impacts, *, copies=1, lower=-0.15, solver="direct", drag="explicit", device="cpu"):
     """Two plates in water hinged about z with a spring toward 0 (explicit, about 16 Hz), a hard lower limit."""
     bodies = [physics.BodyDef("a", PLATE, 1000.0), physics.BodyDef("b", PLATE, 1000.0, position=(-0.04, 0.0, 0.0))]
     hinges = [
         physics.HingeDef("j", 0, 1, anchor=(-0.02, 0.0, 0.0), axis=(0.0, 0.0, 1.0), drive_ke=0.004,
                          limit_lower=lower, limit_upper=1.0)
     ]
-    return World(bodies, hinges, water=Water(drag_rule="exact"), copies=copies, device=device, zero_order_hold=True,
+    water = Water(drag_rule="exact", drag_integration=drag)
+    return World(bodies, hinges, water=water, copies=copies, device=device, zero_order_hold=True,
                  solver=SolverConfig(solver=solver, impacts=impacts))
 
 
@@ -40,19 +41,21 @@ def swing(world, dt, theta0=0.4, seconds=0.2):
     return np.array(out, dtype=np.float64)
 
 
-@pytest.mark.parametrize("solver", ["direct", "gauss_seidel"])
-def test_refined_impacts_shrink_the_error_of_a_pair_slammed_into_its_limit(solver):
+@pytest.mark.parametrize("solver, drag", [("direct", "explicit"), ("gauss_seidel", "explicit"), ("direct", "implicit")])
+def test_refined_impacts_shrink_the_error_of_a_pair_slammed_into_its_limit(solver, drag):
     # released from 0.4 rad, the pair swings through 0 onto its -0.15-rad limit in its first half period (~30 ms),
     # then rings above it; the hinge angle every 20 ms against a run at 0.25 ms with the same mode
     dts = (4e-3, 2e-3)
     err = {}
     for mode in ("step", "refined"):
-        ref = swing(slammed_pair(mode, solver=solver), 2.5e-4)
+        ref = swing(slammed_pair(mode, solver=solver, drag=drag), 2.5e-4)
         assert np.isfinite(ref).all()
-        err[mode] = [np.abs(swing(slammed_pair(mode, solver=solver), dt)[:, 0] - ref[:, 0]).max() for dt in dts]
-    # measured (8 substeps, both solvers): the plain step 4.8e-2 and 3.3e-2 rad (1 ms: 1.2e-2), refined 6.7e-3 and
-    # 3.3e-3 (1 ms: 1.0e-3): 7x and 10x less, the error of an impact resolved at the end of a step dt / 8 long (still
-    # first order: 2.0x and 3.1x a halving); 3 leaves room for the rest of the step's error
+        err[mode] = [np.abs(swing(slammed_pair(mode, solver=solver, drag=drag), dt)[:, 0] - ref[:, 0]).max()
+                     for dt in dts]
+    # measured (8 substeps, both solvers, explicit drag): the plain step 4.8e-2 and 3.3e-2 rad (1 ms: 1.2e-2), refined
+    # 6.7e-3 and 3.3e-3 (1 ms: 1.0e-3): 7x and 10x less, the error of an impact resolved at the end of a step dt / 8
+    # long (still first order: 2.0x and 3.1x a halving); implicit drag 4.5e-2 and 3.2e-2 against 8.0e-3 and 2.5e-3;
+    # 3 leaves room for the rest of the step's error
     for plain, refined in zip(err["step"], err["refined"]):
         assert refined < plain / 3.0, err
 
@@ -86,13 +89,14 @@ def test_a_copys_result_does_not_depend_on_the_other_copies():
     assert singles[0].hinge_angles()[0, 0] != singles[1].hinge_angles()[0, 0]
 
 
-def test_the_replayed_step_is_the_eager_one(monkeypatch):
+@pytest.mark.parametrize("drag", ["explicit", "implicit"])
+def test_the_replayed_step_is_the_eager_one(monkeypatch, drag):
     from warp_animats import rollout
     from warp_animats.scene import load_scene
 
     base = load_scene("plate_fish")
     sim = dataclasses.replace(base.simulation, dt=0.0025, substeps=8, episode_seconds=0.6, impacts="refined")
-    water = dataclasses.replace(base.water, drag_integration="explicit")
+    water = dataclasses.replace(base.water, drag_integration=drag)
     scene = dataclasses.replace(base, simulation=sim, water=water)
     no = scene.n_outputs
 
@@ -118,11 +122,6 @@ def test_the_options_are_checked_and_named():
         SolverConfig(impacts="exact")
     with pytest.raises(ValueError, match="impact_substeps"):
         SolverConfig(impacts="refined", impact_substeps=0)
-    with pytest.raises(ValueError, match=r"impacts = 'refined'.*drag_integration = 'explicit'"):
-        bodies = [physics.BodyDef("a", PLATE, 1000.0), physics.BodyDef("b", PLATE, 1000.0, position=(-0.04, 0, 0))]
-        hinges = [physics.HingeDef("j", 0, 1, anchor=(-0.02, 0.0, 0.0), axis=(0.0, 0.0, 1.0))]
-        World(bodies, hinges, water=Water(drag_integration="implicit"), device="cpu",
-              solver=SolverConfig(solver="direct", impacts="refined"))
 
 
 def test_a_scene_takes_the_option_and_names_a_bad_one(tmp_path):
@@ -142,21 +141,22 @@ def test_a_scene_takes_the_option_and_names_a_bad_one(tmp_path):
         load_scene(str(bad))
 
 
-def test_the_step_study_takes_refined_impacts_and_names_what_they_need(capsys):
+def test_the_step_study_takes_refined_impacts_with_either_drag(capsys):
     from warp_animats.experiments.timestep import main
 
-    args = ["--dts", "0.005", "--seconds", "0.4", "--amplitude", "0.5", "--frequency", "12.5",
-            "--drag-integration", "explicit"]
-    fitness = {}
-    for mode in ("step", "refined"):
-        assert main([*args, "--impacts", mode]) == 0
-        out = capsys.readouterr().out
-        assert ("impacts refined" in out) == (mode == "refined")
-        fitness[mode] = float(next(line for line in out.splitlines() if line.split()[:1] == ["0.005"]).split()[2])
-    assert fitness["refined"] != fitness["step"]  # the tail slams its limits within 0.4 s
+    args = ["--dts", "0.005", "--seconds", "0.4", "--amplitude", "0.5", "--frequency", "12.5"]
+    for drag in ("explicit", "implicit"):
+        fitness = {}
+        for mode in ("step", "refined"):
+            assert main([*args, "--drag-integration", drag, "--impacts", mode]) == 0
+            out = capsys.readouterr().out
+            assert ("impacts refined" in out) == (mode == "refined")
+            row = next(line for line in out.splitlines() if line.split()[:1] == ["0.005"])
+            fitness[mode] = float(row.split()[2])
+        assert fitness["refined"] != fitness["step"]  # the tail slams its limits within 0.4 s
     with pytest.raises(SystemExit) as err:
-        main(["--dts", "0.005", "--impacts", "refined"])  # the scene's implicit drag
-    assert err.value.code == 2 and "--drag-integration explicit" in capsys.readouterr().err
+        main(["--dts", "0.005", "--impacts", "located"])
+    assert err.value.code == 2 and "--impacts" in capsys.readouterr().err
 
 
 def test_the_masked_water_and_projections_compute_only_the_masked_in_copies():
@@ -186,15 +186,23 @@ def test_the_masked_water_and_projections_compute_only_the_masked_in_copies():
                 assert (f[2:] == 7.0).all()  # the other: untouched
         np.testing.assert_array_equal(part.body_q.numpy()[:2], full.body_q.numpy()[:2])
         assert np.abs(part.body_q.numpy()[2:] - full.body_q.numpy()[2:]).max() > 1e-4  # copy 1: not projected
+    # the implicit drag's water writes its Jacobians where the mask lets it, and nowhere else
+    jac = [wp.full(4, wp.spatial_matrix(*([3.0] * 36)), dtype=wp.spatial_matrix, device="cpu") for _ in range(2)]
+    for j, m in zip(jac, (None, mask)):
+        eval_water(w.water, w.triangles, w.state.body_q, w.state.body_qd, model.body_com, w.state.body_f,
+                   overwrite=True, drag_jac=j, mask=None if m is None else (m, model.bodies_per_copy))
+    np.testing.assert_array_equal(jac[1].numpy()[:2], jac[0].numpy()[:2])
+    assert (jac[1].numpy()[2:] == 3.0).all() and not (jac[0].numpy()[2:] == 3.0).all()
 
 
-def test_in_a_batch_each_copys_fitness_and_muscle_readings_are_its_own():
+@pytest.mark.parametrize("drag", ["explicit", "implicit"])
+def test_in_a_batch_each_copys_fitness_and_muscle_readings_are_its_own(drag):
     from warp_animats import rollout
     from warp_animats.scene import load_scene
 
     base = load_scene("plate_fish")
     sim = dataclasses.replace(base.simulation, dt=0.0025, substeps=8, episode_seconds=0.4, impacts="refined")
-    water = dataclasses.replace(base.water, drag_integration="explicit")
+    water = dataclasses.replace(base.water, drag_integration=drag)
     scene = dataclasses.replace(base, simulation=sim, water=water)
     lags = np.arange(scene.n_outputs)[None, :]
     phases = np.array([[0.0], [2.0]])  # two strokes whose impacts fall in different steps

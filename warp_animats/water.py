@@ -230,7 +230,7 @@ def eval_water(
         drag_jac: Optional output, spatial_matrix [B]: each body's pressure-drag Jacobian ``dF/d(omega, v)`` in its
             body frame (rows and columns angular then linear; N s/m, N s, N m s), for :func:`eval_implicit_drag`.
         mask: Optional ``(copy_mask, bodies_per_copy)``: only the bodies of copies whose int32 mask is nonzero are
-            computed, the others' ``body_f`` left as it was (the substeps of refined impacts; no ``drag_jac``).
+            computed, the others' ``body_f`` (and ``drag_jac``) left as they were (the substeps of refined impacts).
         record: Return the launch (in a list) as a ``wp.Launch`` object, not run, for replay with ``.launch()``.
 
     Returns:
@@ -250,12 +250,14 @@ def eval_water(
     kernel = _WATER_KERNELS[(water.drag_rule, drag_jac is not None)]
     if kernel is water_kernels.eval_water_exact_implicit and _always_planar(water, has_surface, mode):
         kernel = water_kernels.eval_water_exact_implicit_planar  # the same results, without the general path
-    if mask is not None:
-        if drag_jac is not None:
-            raise ValueError("eval_water: a mask is for the explicit drag only (no drag_jac)")
-        kernel = impact_kernels.eval_water_exact_masked if water.drag_rule == "exact" else (
-            impact_kernels.eval_water_centroid_masked
-        )
+    if mask is not None:  # the same kernel, masked (kernels/impacts.py)
+        kernel = {
+            water_kernels.eval_water_centroid: impact_kernels.eval_water_centroid_masked,
+            water_kernels.eval_water_exact: impact_kernels.eval_water_exact_masked,
+            water_kernels.eval_water_centroid_implicit: impact_kernels.eval_water_centroid_implicit_masked,
+            water_kernels.eval_water_exact_implicit: impact_kernels.eval_water_exact_implicit_masked,
+            water_kernels.eval_water_exact_implicit_planar: impact_kernels.eval_water_exact_implicit_planar_masked,
+        }[kernel]
     copy_mask, mask_bodies = mask if mask is not None else (_no_mask(device), 1)
     launch = wp.launch(
         kernel,
@@ -313,6 +315,15 @@ _NO_JACOBIAN = {}
 
 
 _NO_MASK = {}
+_NO_KICK = {}
+
+
+def _no_kick(device) -> wp.array:
+    """A one-entry kick array the implicit drag is given where every kick is ``dt`` (never read)."""
+    key = str(device)
+    if key not in _NO_KICK:
+        _NO_KICK[key] = wp.zeros(1, dtype=float, device=device)
+    return _NO_KICK[key]
 
 
 def _no_mask(device) -> wp.array:
@@ -332,7 +343,7 @@ def _no_jacobian(device) -> wp.array:
 
 
 def eval_implicit_drag(
-    model, body_q, body_qd, drag_jac, body_f, dt: float, *, inverse_mass6=None, record: bool = False
+    model, body_q, body_qd, drag_jac, body_f, dt: float, *, inverse_mass6=None, kick=None, record: bool = False
 ):
     """Replaces every body's wrench in ``body_f`` by the one with which the explicit unconstrained step makes the
     linearly implicit velocity change ``(M - dt J / 2)^-1 dt F`` (``kernels/water_implicit.py``; the drag and ``J``
@@ -348,6 +359,8 @@ def eval_implicit_drag(
         dt: The step, s.
         inverse_mass6: Optional output, spatial_matrix [B]: ``(M - dt J / 2)^-1`` in the world frame (rows and
             columns angular then linear), for the hinge projection (``Solver.inverse_mass6``).
+        kick: Optional float32 [B]: each body's kick length, s, where it is not ``dt`` (refined impacts: a step
+            after one of another length; ``dt`` then only converts the velocity change into the step's wrench).
         record: Return the launch (in a list), not run.
     """
     added = bool(model.has_added_mass)
@@ -367,6 +380,8 @@ def eval_implicit_drag(
             wp.vec3(*model.gravity),
             int(added),
             float(dt),
+            _no_kick(model.device) if kick is None else kick,
+            int(kick is not None),
         ],
         outputs=[body_f, inverse_mass6],
         device=model.device,

@@ -69,8 +69,8 @@ def main(argv=None) -> int:
         "--impacts",
         choices=IMPACT_MODES,
         default=None,
-        help="hard-limit impacts: step (at the step's end) or refined (the step taken again in substeps; needs "
-        "explicit drag) (default: the scene's)",
+        help="hard-limit impacts: step (at the step's end) or refined (the step taken again in substeps) "
+        "(default: the scene's)",
     )
     p.add_argument(
         "--limits-deg",
@@ -124,9 +124,6 @@ def main(argv=None) -> int:
         base = dataclasses.replace(base, joints=tuple(dataclasses.replace(j, limits_deg=(lo, hi)) for j in base.joints))
     if args.impacts is not None:
         base = dataclasses.replace(base, simulation=dataclasses.replace(base.simulation, impacts=args.impacts))
-    drag = args.drag_integration or (base.water.drag_integration if base.water is not None else "explicit")
-    if base.simulation.impacts == "refined" and drag == "implicit":
-        p.error("--impacts refined needs explicit drag: add --drag-integration explicit")
     no = base.n_outputs
 
     phase = 2.0 * np.pi * np.arange(args.phases)[:, None] / args.phases  # [P, 1]

@@ -1,18 +1,13 @@
 """Hard-limit impacts in refined steps (``SolverConfig.impacts = "refined"``, ``[simulation] impacts``).
 
-A step resolves an inelastic impact on a hard limit at its end, which makes impacts first order in the step (the
-velocity-dependent forces jump with the velocity, the chain's mass changes with its shape, a contact releases a step
-late). With ``"refined"``, every copy whose step brought a hinge onto a hard limit from inside takes that step again
-from its start in ``SolverConfig.impact_substeps`` substeps ``h = dt / K``, the kicks kept those of a variable-step
-Verlet (``kernels/impacts.py``): the impact's error is then that of a step ``h``, still first order, ``K`` times
-smaller, while the steps without impacts keep their second order at ``dt``. Guarantees: a copy with no new impact in
-a step and none in the step before gets exactly the values of ``impacts = "step"``; a copy's result does not depend
-on the other copies; one thread owns what it writes. The substeps' water and hinge projection are masked to the
-copies that impacted (``kernels/impacts.py``'s masked variants: a masked thread returns at once); the rest of a
-substep (force velocity, muscles, hinge torques, the unconstrained step) runs for every copy, its results kept only
-where a copy impacted (the muscles' readings stay the step's: the substeps read theirs into their own arrays). They
-run on the CPU only in steps where some copy impacted (a host check), on CUDA in every step (a captured graph cannot
-branch on the device's values). Force terms (``PhysicsStep.force_terms``) are called at every substep too.
+Every copy whose step brought a hinge onto a hard limit from inside takes that step again from its start in
+``SolverConfig.impact_substeps`` substeps ``h = dt / K``, with the kicks of a variable-step Verlet (forces scaled by
+``(h_before + h) / 2h``; with implicit drag that length enters its velocity change): the impact's error is a step
+``h``'s, first order still, ``K`` times smaller. Guarantees: a copy with no new impact in a step and none in the one
+before gets the values of ``impacts = "step"`` bit for bit; a copy's result and muscle readings do not depend on the
+other copies; one thread owns what it writes. The substeps' water and projection are masked to the copies that
+impacted; they run on the CPU only in steps where some copy did (a host check), on CUDA every step. Force terms are
+called at every substep. Rationale and measurements: ``docs/design/physics.md``, "Impacts in refined steps".
 """
 
 from __future__ import annotations
@@ -41,6 +36,7 @@ class ImpactSplit:
     Attributes:
         copy_split: 1 where the copy's last step was split, int32 [copies] (written by every step).
         copy_split_before: The same for the step before it, int32 [copies] (what the kick scaling reads).
+        body_kick: Each body's kick length of the step being taken, s, float32 [B] (implicit drag).
         work: The two states the substeps run between.
         control: The substeps' control.
         muscles: The substeps' muscles (or None).
@@ -59,6 +55,7 @@ class ImpactSplit:
         d = model.device
         self.copy_split = wp.zeros(model.copies, dtype=wp.int32, device=d)
         self.copy_split_before = wp.zeros(model.copies, dtype=wp.int32, device=d)
+        self.body_kick = wp.zeros(model.body_count, dtype=float, device=d)
         self.work = (model.state(), model.state())
         hold = control.command_prev is not None
         self.control = type(control)(
@@ -98,6 +95,20 @@ class ImpactSplit:
                 float(step),
             ],
             outputs=[state.body_f],
+            device=m.device,
+            record_cmd=record,
+        )
+
+    def kick_lengths(self, state, dt: float, step: float, *, record: bool):
+        """The launch writing ``body_kick``, each body's kick length for a step of length ``step`` after the step
+        that wrote ``state`` (the implicit drag's velocity change)."""
+        m = self.model
+        return wp.launch(
+            impact_kernels.eval_kick_lengths,
+            dim=m.body_count,
+            inputs=[state.body_qd, state.body_qd_last, self.copy_split_before, m.bodies_per_copy, self.substeps,
+                    float(dt), float(step)],
+            outputs=[self.body_kick],
             device=m.device,
             record_cmd=record,
         )

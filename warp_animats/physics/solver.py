@@ -49,7 +49,7 @@ class SolverConfig:
             (rad) and its angle row's residual relative to ``1 + |theta|`` (rad): float32 rounds them so.
         impacts: How a hard limit's impact is resolved: ``"step"`` (default) at the end of the step it falls in
             (first order); ``"refined"``: a copy's step that brings a hinge onto a hard limit is taken again in
-            ``impact_substeps`` substeps (``physics.impacts``: first order in the substep; needs explicit drag).
+            ``impact_substeps`` substeps (``physics.impacts``: first order in the substep).
         impact_substeps: Substeps of a step split at an impact (``impacts="refined"`` only).
     """
 
@@ -211,9 +211,9 @@ class Solver:
                 kernel = masked[0] if added else masked[1]
             mass6 = self._no_mass6
             if self.inverse_mass6 is not None:
-                if mask is not None:
-                    raise ValueError("Solver: a mask needs the explicit drag (no inverse_mass6)")
                 kernel, mass6 = direct_kernels.solve_hinges_direct_mass6, self.inverse_mass6
+                if mask is not None:
+                    kernel = impact_kernels.solve_hinges_direct_mass6_masked
             inputs.insert(6, mass6)
             c = self.config
             inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier, self._limit_half, *sizes,

@@ -101,11 +101,6 @@ class PhysicsStep:
             self.drag_jac = wp.zeros(model.body_count, dtype=wp.spatial_matrix, device=model.device)
             solver.inverse_mass6 = wp.zeros(model.body_count, dtype=wp.spatial_matrix, device=model.device)
         self.refine_impacts = solver.config.impacts == "refined"
-        if self.refine_impacts and self.implicit_drag:
-            raise ValueError(
-                "impacts = 'refined' ([simulation]) needs drag_integration = 'explicit' ([water]): the implicit drag's "
-                "kick is not a force the split step's kicks can scale"
-            )
         self._impacts: ImpactSplit | None = None
 
     def parts(self, state_in: State, state_out: State, control: Control, dt: float) -> dict[str, list]:
@@ -231,13 +226,18 @@ class PhysicsStep:
         # the substeps' muscles read into their own arrays: the readings stay the step's
         muscles = None if mask is None or self.muscles is None else self._impacts.muscles
         parts = self._forces(state_in, control, record=record, mask=mask, muscles=muscles)
-        if kick is not None:  # refined impacts (split, dt, step): a kick after a step of another length scales
-            scale = kick[0].scale(state_in, kick[1], kick[2], record=record)
-            parts["force_terms"] = [*parts["force_terms"], scale] if record else []
+        kick_length = None
+        if kick is not None:  # refined impacts (split, dt, step): the kick after a step of another length
+            if self.implicit_drag:  # its length, for the implicit velocity change
+                lengths = kick[0].kick_lengths(state_in, kick[1], kick[2], record=record)
+                kick_length = kick[0].body_kick
+            else:  # the explicit forces scaled to it
+                lengths = kick[0].scale(state_in, kick[1], kick[2], record=record)
+            parts["force_terms"] = [*parts["force_terms"], lengths] if record else []
         if self.implicit_drag:  # every force is in: the step's velocity change made linearly implicit in the drag
             launches = eval_implicit_drag(
                 self.model, state_in.body_q, state_in.body_qd, self.drag_jac, state_in.body_f, dt,
-                inverse_mass6=self.solver.inverse_mass6, record=record,
+                inverse_mass6=self.solver.inverse_mass6, kick=kick_length, record=record,
             )
             parts["implicit_drag"] = launches or []
         if record:

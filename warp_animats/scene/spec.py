@@ -89,7 +89,7 @@ class SimulationSpec:
         joint_solver: The hinge projection, one of :data:`JOINT_SOLVERS`: ``"gauss_seidel"`` (default) or
             ``"direct"`` (every hinge of the animat solved jointly; ``joint_iterations`` then unused).
         impacts: How a hard limit's impact is resolved, one of :data:`IMPACT_MODES`: ``"step"`` (default) or
-            ``"refined"`` (needs explicit drag).
+            ``"refined"``.
         impact_substeps: Substeps of a step split at an impact (``impacts = "refined"``).
     """
 
