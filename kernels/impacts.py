@@ -11,7 +11,7 @@ change instead. One thread per copy or body; no atomics.
 
 import warp as wp
 
-from . import articulation, articulation_direct, water
+from . import articulation, articulation_direct, muscles, water, water_implicit
 from .joints import hinge_angle
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
@@ -177,8 +177,9 @@ def store_split(
     copy_split_before[n] = copy_split[n]
 
 
-#: The substeps' water and hinge projections, masked to the copies that split (``copy_mask``): the step's kernels with
-#: a copy whose mask is 0 returning at once, compiled in this module so that the step's own do not grow.
+#: The substeps' water, implicit drag, muscles and hinge projections, masked to the copies that split
+#: (``copy_mask``): the step's kernels with a copy whose mask is 0 returning at once, compiled in this module so that
+#: the step's own do not grow.
 _MODULE = wp.get_module(__name__)
 eval_water_centroid_masked = water._water_kernel(False, False, masked=True, module=_MODULE)
 eval_water_exact_masked = water._water_kernel(True, False, masked=True, module=_MODULE)
@@ -190,3 +191,5 @@ solve_hinges_added_mass_masked = articulation._hinge_solver(True, masked=True, m
 solve_hinges_direct_masked = articulation_direct._direct_solver(False, masked=True, module=_MODULE)
 solve_hinges_direct_added_mass_masked = articulation_direct._direct_solver(True, masked=True, module=_MODULE)
 solve_hinges_direct_mass6_masked = articulation_direct._direct_solver(False, True, masked=True, module=_MODULE)
+eval_implicit_drag_masked = water_implicit._implicit_drag_kernel(masked=True, module=_MODULE)
+eval_muscles_masked = muscles._muscles_kernel(masked=True, module=_MODULE)

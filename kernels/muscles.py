@@ -163,61 +163,73 @@ def eval_muscle(
         r0 = r1
 
 
-@wp.kernel
-def eval_muscles(
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    body_com: wp.array(dtype=wp.vec3),
-    muscle_kind: wp.array(dtype=wp.int32),
-    muscle_point_start: wp.array(dtype=wp.int32),
-    muscle_point_count: wp.array(dtype=wp.int32),
-    point_body: wp.array(dtype=wp.int32),
-    point_local: wp.array(dtype=wp.vec3),
-    muscle_rest_length: wp.array(dtype=float),
-    muscle_stiffness: wp.array(dtype=float),
-    muscle_damping: wp.array(dtype=float),
-    muscle_sigma: wp.array(dtype=float),
-    muscle_side: wp.array(dtype=float),
-    muscle_max_force: wp.array(dtype=float),
-    muscle_tension_limit: wp.array(dtype=float),
-    muscle_command_index: wp.array(dtype=wp.int32),
-    command: wp.array(dtype=float),
-    command_prev: wp.array(dtype=float),
-    muscles_per_copy: int,
-    # outputs
-    muscle_length: wp.array(dtype=float),
-    muscle_velocity: wp.array(dtype=float),
-    muscle_force: wp.array(dtype=float),
-    body_f: wp.array(dtype=wp.spatial_vector),
-):
-    """One thread per copy: its muscles in order (``eval_muscle``), so each body's sum has a fixed order."""
-    c = wp.tid()
-    for k in range(muscles_per_copy):
-        eval_muscle(
-            c * muscles_per_copy + k,
-            body_q,
-            body_qd,
-            body_com,
-            muscle_kind,
-            muscle_point_start,
-            muscle_point_count,
-            point_body,
-            point_local,
-            muscle_rest_length,
-            muscle_stiffness,
-            muscle_damping,
-            muscle_sigma,
-            muscle_side,
-            muscle_max_force,
-            muscle_tension_limit,
-            muscle_command_index,
-            command,
-            command_prev,
-            muscle_length,
-            muscle_velocity,
-            muscle_force,
-            body_f,
-        )
+def _muscles_kernel(masked: bool = False, module=None):
+    """``eval_muscles``; with ``masked`` a copy whose ``copy_mask`` is 0 does nothing (``kernels/impacts.py`` builds
+    that one, in its ``module``: this one ignores ``copy_mask``)."""
+
+    def eval_muscles(
+        body_q: wp.array(dtype=wp.transform),
+        body_qd: wp.array(dtype=wp.spatial_vector),
+        body_com: wp.array(dtype=wp.vec3),
+        muscle_kind: wp.array(dtype=wp.int32),
+        muscle_point_start: wp.array(dtype=wp.int32),
+        muscle_point_count: wp.array(dtype=wp.int32),
+        point_body: wp.array(dtype=wp.int32),
+        point_local: wp.array(dtype=wp.vec3),
+        muscle_rest_length: wp.array(dtype=float),
+        muscle_stiffness: wp.array(dtype=float),
+        muscle_damping: wp.array(dtype=float),
+        muscle_sigma: wp.array(dtype=float),
+        muscle_side: wp.array(dtype=float),
+        muscle_max_force: wp.array(dtype=float),
+        muscle_tension_limit: wp.array(dtype=float),
+        muscle_command_index: wp.array(dtype=wp.int32),
+        command: wp.array(dtype=float),
+        command_prev: wp.array(dtype=float),
+        muscles_per_copy: int,
+        copy_mask: wp.array(dtype=wp.int32),
+        # outputs
+        muscle_length: wp.array(dtype=float),
+        muscle_velocity: wp.array(dtype=float),
+        muscle_force: wp.array(dtype=float),
+        body_f: wp.array(dtype=wp.spatial_vector),
+    ):
+        """One thread per copy: its muscles in order (``eval_muscle``), so each body's sum has a fixed order."""
+        c = wp.tid()
+        if wp.static(masked):
+            if copy_mask[c] == 0:
+                return
+        for k in range(muscles_per_copy):
+            eval_muscle(
+                c * muscles_per_copy + k,
+                body_q,
+                body_qd,
+                body_com,
+                muscle_kind,
+                muscle_point_start,
+                muscle_point_count,
+                point_body,
+                point_local,
+                muscle_rest_length,
+                muscle_stiffness,
+                muscle_damping,
+                muscle_sigma,
+                muscle_side,
+                muscle_max_force,
+                muscle_tension_limit,
+                muscle_command_index,
+                command,
+                command_prev,
+                muscle_length,
+                muscle_velocity,
+                muscle_force,
+                body_f,
+            )
+
+    return wp.Kernel(eval_muscles, key="eval_muscles" + ("_masked" if masked else ""), module=module)
+
+
+eval_muscles = _muscles_kernel()
 
 
 @wp.kernel

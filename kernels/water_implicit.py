@@ -107,62 +107,75 @@ def assemble_jacobian(aa: wp.mat33, al: wp.mat33, ll: wp.mat33):
     return J
 
 
-@wp.kernel
-def eval_implicit_drag(
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    body_mass: wp.array(dtype=float),
-    body_inertia: wp.array(dtype=wp.mat33),
-    body_added_mass: wp.array(dtype=wp.mat33),
-    body_added_inertia: wp.array(dtype=wp.mat33),
-    body_drag_jac: wp.array(dtype=wp.spatial_matrix),
-    gravity: wp.vec3,
-    added_mass: int,
-    dt: float,
-    body_kick: wp.array(dtype=float),
-    kick_per_body: int,
-    # outputs
-    body_f: wp.array(dtype=wp.spatial_vector),
-    body_inv_mass6: wp.array(dtype=wp.spatial_matrix),
-):
-    """Per body: the wrench ``body_f`` (world; torque about the centre of mass, force) replaced by the one whose
-    explicit step gives the linearly implicit velocity change (body frame, ``xi = (omega, v)``):
-    ``(M - dt J / 2) dxi = dt F``, ``F = (R^T t - w x I w, R^T f + m R^T g)`` (the explicit step's
-    whole right-hand side: gravity and the gyroscopic term included), ``M = diag(I, m)`` or, with ``added_mass``,
-    ``diag(I + D, m 1 + A)`` (``body_added_*`` read only then); then ``t' = R (M_w dw / dt + w x I w)``,
-    ``f' = R (M_v dv / dt) - m g``. ``body_inv_mass6`` gets ``(M - dt J / 2)^-1`` in the world frame, the inverse
-    mass with which the hinge projection moves the body (so that its impulses see the drag as the free step does).
-    With ``kick_per_body`` the velocity change spans ``body_kick[b]`` seconds instead of ``dt`` (a kick between steps
-    of unequal lengths, refined impacts: ``(M - k J / 2) dxi = k F``), the wrench still the one of a step ``dt``.
-    """
-    b = wp.tid()
-    rot = wp.transform_get_rotation(body_q[b])
-    qd = body_qd[b]
-    f = body_f[b]
-    m = body_mass[b]
-    inertia = body_inertia[b]
-    wb = wp.quat_rotate_inv(rot, wp.spatial_top(qd))
-    gyro = wp.cross(wb, inertia * wb)
-    tb = wp.quat_rotate_inv(rot, wp.spatial_top(f)) - gyro
-    fb = wp.quat_rotate_inv(rot, wp.spatial_bottom(f) + m * gravity)
-    kick = dt
-    if kick_per_body != 0:
-        kick = body_kick[b]
-    rhs = kick * wp.spatial_vector(tb, fb)
-    m_ang = inertia
-    m_lin = wp.diag(wp.vec3(m))
-    if added_mass != 0:
-        m_ang = inertia + body_added_inertia[b]
-        m_lin = m_lin + body_added_mass[b]
-    K = (-0.5 * kick) * body_drag_jac[b]
-    for i in range(3):
-        for j in range(3):
-            K[i, j] = K[i, j] + m_ang[i, j]
-            K[i + 3, j + 3] = K[i + 3, j + 3] + m_lin[i, j]
-    K_inv = spd_inverse6(K)
-    x = matvec6(K_inv, rhs)
-    torque = wp.quat_rotate(rot, m_ang * wp.spatial_top(x) / dt + gyro)
-    force = wp.quat_rotate(rot, m_lin * wp.spatial_bottom(x) / dt) - m * gravity
-    body_f[b] = wp.spatial_vector(torque, force)
-    # the world-frame inverse R6 K^-1 R6^T
-    body_inv_mass6[b] = rotated_sym6(wp.quat_to_matrix(rot), K_inv)
+def _implicit_drag_kernel(masked: bool = False, module=None):
+    """``eval_implicit_drag``; with ``masked`` a body whose copy's ``copy_mask`` is 0 does nothing
+    (``kernels/impacts.py`` builds that one, in its ``module``: this one ignores ``copy_mask``)."""
+
+    def eval_implicit_drag(
+        body_q: wp.array(dtype=wp.transform),
+        body_qd: wp.array(dtype=wp.spatial_vector),
+        body_mass: wp.array(dtype=float),
+        body_inertia: wp.array(dtype=wp.mat33),
+        body_added_mass: wp.array(dtype=wp.mat33),
+        body_added_inertia: wp.array(dtype=wp.mat33),
+        body_drag_jac: wp.array(dtype=wp.spatial_matrix),
+        gravity: wp.vec3,
+        added_mass: int,
+        dt: float,
+        body_kick: wp.array(dtype=float),
+        kick_per_body: int,
+        copy_mask: wp.array(dtype=wp.int32),
+        mask_bodies_per_copy: int,
+        # outputs
+        body_f: wp.array(dtype=wp.spatial_vector),
+        body_inv_mass6: wp.array(dtype=wp.spatial_matrix),
+    ):
+        """Per body: the wrench ``body_f`` (world; torque about the centre of mass, force) replaced by the one whose
+        explicit step gives the linearly implicit velocity change (body frame, ``xi = (omega, v)``):
+        ``(M - dt J / 2) dxi = dt F``, ``F = (R^T t - w x I w, R^T f + m R^T g)`` (the explicit step's
+        whole right-hand side: gravity and the gyroscopic term included), ``M = diag(I, m)`` or, with ``added_mass``,
+        ``diag(I + D, m 1 + A)`` (``body_added_*`` read only then); then ``t' = R (M_w dw / dt + w x I w)``,
+        ``f' = R (M_v dv / dt) - m g``. ``body_inv_mass6`` gets ``(M - dt J / 2)^-1`` in the world frame, the inverse
+        mass with which the hinge projection moves the body (so that its impulses see the drag as the free step does).
+        With ``kick_per_body`` the velocity change spans ``body_kick[b]`` seconds instead of ``dt`` (a kick between
+        steps of unequal lengths, refined impacts: ``(M - k J / 2) dxi = k F``), the wrench still that of a step ``dt``.
+        """
+        b = wp.tid()
+        if wp.static(masked):
+            if copy_mask[b // mask_bodies_per_copy] == 0:
+                return
+        rot = wp.transform_get_rotation(body_q[b])
+        qd = body_qd[b]
+        f = body_f[b]
+        m = body_mass[b]
+        inertia = body_inertia[b]
+        wb = wp.quat_rotate_inv(rot, wp.spatial_top(qd))
+        gyro = wp.cross(wb, inertia * wb)
+        tb = wp.quat_rotate_inv(rot, wp.spatial_top(f)) - gyro
+        fb = wp.quat_rotate_inv(rot, wp.spatial_bottom(f) + m * gravity)
+        kick = dt
+        if kick_per_body != 0:
+            kick = body_kick[b]
+        rhs = kick * wp.spatial_vector(tb, fb)
+        m_ang = inertia
+        m_lin = wp.diag(wp.vec3(m))
+        if added_mass != 0:
+            m_ang = inertia + body_added_inertia[b]
+            m_lin = m_lin + body_added_mass[b]
+        K = (-0.5 * kick) * body_drag_jac[b]
+        for i in range(3):
+            for j in range(3):
+                K[i, j] = K[i, j] + m_ang[i, j]
+                K[i + 3, j + 3] = K[i + 3, j + 3] + m_lin[i, j]
+        K_inv = spd_inverse6(K)
+        x = matvec6(K_inv, rhs)
+        torque = wp.quat_rotate(rot, m_ang * wp.spatial_top(x) / dt + gyro)
+        force = wp.quat_rotate(rot, m_lin * wp.spatial_bottom(x) / dt) - m * gravity
+        body_f[b] = wp.spatial_vector(torque, force)
+        # the world-frame inverse R6 K^-1 R6^T
+        body_inv_mass6[b] = rotated_sym6(wp.quat_to_matrix(rot), K_inv)
+
+    return wp.Kernel(eval_implicit_drag, key="eval_implicit_drag" + ("_masked" if masked else ""), module=module)
+
+
+eval_implicit_drag = _implicit_drag_kernel()

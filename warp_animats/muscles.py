@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from .kernels import impacts as impact_kernels
 from .kernels import muscles as muscle_kernels
 from .scene.spec import MUSCLE_KINDS
 from .scene.spec import AttachmentSpec as Attachment
@@ -238,6 +239,7 @@ def eval_muscles(
     body_f: wp.array,
     *,
     command_prev: wp.array | None = None,
+    mask: wp.array | None = None,
     record: bool = False,
 ) -> list | None:
     """Adds every muscle's pull to ``body_f`` and records lengths, velocities and tensions.
@@ -245,12 +247,17 @@ def eval_muscles(
     With ``command_prev`` (the commands of the last step, a zero-order hold) a muscle whose command changed pulls
     with the mean of its tensions under both, one whose previous command is NaN with half its tension.
 
-    With ``record`` the launch is returned as a ``wp.Launch`` (not run) for replay with ``.launch()``.
+    With ``mask`` (int32 [copies]) only the copies whose entry is nonzero are computed (the substeps of refined
+    impacts). With ``record`` the launch is returned as a ``wp.Launch`` (not run) for replay with ``.launch()``.
     """
     if muscles.muscle_count == 0:
         return [] if record else None
+    if mask is None:
+        kernel, mask = muscle_kernels.eval_muscles, _no_mask(body_f.device)
+    else:
+        kernel = impact_kernels.eval_muscles_masked
     launch = wp.launch(
-        muscle_kernels.eval_muscles,
+        kernel,
         dim=muscles.muscle_count // muscles.muscles_per_copy,
         inputs=[
             body_q,
@@ -272,12 +279,24 @@ def eval_muscles(
             command,
             command if command_prev is None else command_prev,
             muscles.muscles_per_copy,
+            mask,
         ],
         outputs=[muscles.muscle_length, muscles.muscle_velocity, muscles.muscle_force, body_f],
         device=body_f.device,
         record_cmd=record,
     )
     return [launch] if record else None
+
+
+_NO_MASK = {}
+
+
+def _no_mask(device) -> wp.array:
+    """A one-entry mask the unmasked muscle kernel is given (and never reads)."""
+    key = str(device)
+    if key not in _NO_MASK:
+        _NO_MASK[key] = wp.ones(1, dtype=wp.int32, device=device)
+    return _NO_MASK[key]
 
 
 @dataclass(frozen=True)

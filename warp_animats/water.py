@@ -343,7 +343,8 @@ def _no_jacobian(device) -> wp.array:
 
 
 def eval_implicit_drag(
-    model, body_q, body_qd, drag_jac, body_f, dt: float, *, inverse_mass6=None, kick=None, record: bool = False
+    model, body_q, body_qd, drag_jac, body_f, dt: float, *, inverse_mass6=None, kick=None, mask=None,
+    record: bool = False,
 ):
     """Replaces every body's wrench in ``body_f`` by the one with which the explicit unconstrained step makes the
     linearly implicit velocity change ``(M - dt J / 2)^-1 dt F`` (``kernels/water_implicit.py``; the drag and ``J``
@@ -361,13 +362,15 @@ def eval_implicit_drag(
             columns angular then linear), for the hinge projection (``Solver.inverse_mass6``).
         kick: Optional float32 [B]: each body's kick length, s, where it is not ``dt`` (refined impacts: a step
             after one of another length; ``dt`` then only converts the velocity change into the step's wrench).
+        mask: Optional int32 [copies]: only the bodies of copies whose entry is nonzero are computed (the substeps of
+            refined impacts).
         record: Return the launch (in a list), not run.
     """
     added = bool(model.has_added_mass)
     if inverse_mass6 is None:
         inverse_mass6 = wp.zeros(model.body_count, dtype=wp.spatial_matrix, device=model.device)
     launch = wp.launch(
-        water_implicit_kernels.eval_implicit_drag,
+        water_implicit_kernels.eval_implicit_drag if mask is None else impact_kernels.eval_implicit_drag_masked,
         dim=model.body_count,
         inputs=[
             body_q,
@@ -382,6 +385,8 @@ def eval_implicit_drag(
             float(dt),
             _no_kick(model.device) if kick is None else kick,
             int(kick is not None),
+            _no_mask(model.device) if mask is None else mask,
+            int(model.bodies_per_copy),
         ],
         outputs=[body_f, inverse_mass6],
         device=model.device,

@@ -158,7 +158,7 @@ class PhysicsStep:
             parts["water"] = [*(parts["water"] or []), kirchhoff]
         parts["muscles"] = (
             eval_muscles(muscles, state.body_q, self.body_qd_force, m.body_com, control.command, state.body_f,
-                         command_prev=control.command_prev,
+                         command_prev=control.command_prev, mask=mask,
                          record=record)
             if muscles is not None
             else []
@@ -237,7 +237,7 @@ class PhysicsStep:
         if self.implicit_drag:  # every force is in: the step's velocity change made linearly implicit in the drag
             launches = eval_implicit_drag(
                 self.model, state_in.body_q, state_in.body_qd, self.drag_jac, state_in.body_f, dt,
-                inverse_mass6=self.solver.inverse_mass6, kick=kick_length, record=record,
+                inverse_mass6=self.solver.inverse_mass6, kick=kick_length, mask=mask, record=record,
             )
             parts["implicit_drag"] = launches or []
         if record:
