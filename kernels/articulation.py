@@ -263,6 +263,17 @@ solve_hinges = _hinge_solver(False)
 solve_hinges_added_mass = _hinge_solver(True)
 
 
+@wp.func
+def written_by_last_step(qd: wp.spatial_vector, last: wp.spatial_vector):
+    """Whether a body's twist ``qd`` is the one the last step wrote (``last``): else it was set from outside (a reset,
+    a frozen copy, a test) and the twist history is not valid."""
+    same = True
+    for k in range(6):
+        if qd[k] != last[k]:
+            same = False
+    return same
+
+
 @wp.kernel
 def eval_force_velocity(
     body_qd: wp.array(dtype=wp.spatial_vector),
@@ -283,13 +294,8 @@ def eval_force_velocity(
     """
     b = wp.tid()
     qd = body_qd[b]
-    last = body_qd_last[b]
     out = qd
-    same = True
-    for k in range(6):
-        if qd[k] != last[k]:
-            same = False
-    if same:
+    if written_by_last_step(qd, body_qd_last[b]):
         out = 1.5 * qd - 0.5 * body_qd_prev[b]
     body_qd_force[b] = out
 

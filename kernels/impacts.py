@@ -12,6 +12,7 @@ change instead. One thread per copy or body; no atomics.
 import warp as wp
 
 from . import articulation, articulation_direct, muscles, water, water_implicit
+from .articulation import written_by_last_step
 from .joints import hinge_angle
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
@@ -68,6 +69,16 @@ def eval_new_impacts(
     copy_split[n] = split
 
 
+@wp.func
+def step_before(copy_split_before: wp.array(dtype=wp.int32), b: int, bodies_per_copy: int, substeps: int, dt: float):
+    """The length of the step that wrote body ``b``'s state: ``dt / substeps`` where its copy's last step was split,
+    else ``dt``."""
+    before = dt
+    if copy_split_before[b // bodies_per_copy] != 0:
+        before = dt / float(substeps)
+    return before
+
+
 @wp.kernel
 def scale_kick(
     body_qd: wp.array(dtype=wp.spatial_vector),
@@ -86,22 +97,13 @@ def scale_kick(
     ``dt`` wrote, scaled by ``(h_before + step) / (2 step)`` with the gravity it adds; unchanged where the lengths
     are equal or the state is not the one a step wrote (``body_qd`` differs from ``body_qd_last``: a reset)."""
     b = wp.tid()
-    before = dt
-    if copy_split_before[b // bodies_per_copy] != 0:
-        before = dt / float(substeps)
-    if before != step:
-        qd = body_qd[b]
-        last = body_qd_last[b]
-        same = True
-        for k in range(6):
-            if qd[k] != last[k]:
-                same = False
-        if same:
-            c = (before + step) / (2.0 * step)
-            f = body_f[b]
-            body_f[b] = wp.spatial_vector(
-                c * wp.spatial_top(f), c * wp.spatial_bottom(f) + ((c - 1.0) * body_mass[b]) * gravity
-            )
+    before = step_before(copy_split_before, b, bodies_per_copy, substeps, dt)
+    if before != step and written_by_last_step(body_qd[b], body_qd_last[b]):
+        c = (before + step) / (2.0 * step)
+        f = body_f[b]
+        body_f[b] = wp.spatial_vector(
+            c * wp.spatial_top(f), c * wp.spatial_bottom(f) + ((c - 1.0) * body_mass[b]) * gravity
+        )
 
 
 @wp.kernel
@@ -119,19 +121,10 @@ def eval_kick_lengths(
     """Each body's kick length for a step of length ``step``, ``(h_before + step) / 2`` (implicit drag: the velocity
     change it integrates; :func:`scale_kick` for explicit forces), ``step`` where the state is not a step's."""
     b = wp.tid()
-    before = dt
-    if copy_split_before[b // bodies_per_copy] != 0:
-        before = dt / float(substeps)
+    before = step_before(copy_split_before, b, bodies_per_copy, substeps, dt)
     kick = step
-    if before != step:
-        qd = body_qd[b]
-        last = body_qd_last[b]
-        same = True
-        for k in range(6):
-            if qd[k] != last[k]:
-                same = False
-        if same:
-            kick = 0.5 * (before + step)
+    if before != step and written_by_last_step(body_qd[b], body_qd_last[b]):
+        kick = 0.5 * (before + step)
     body_kick[b] = kick
 
 

@@ -20,6 +20,7 @@ import warp as wp
 
 from .kernels import impacts as impact_kernels
 from .kernels import muscles as muscle_kernels
+from .placeholders import placeholder
 from .scene.spec import MUSCLE_KINDS
 from .scene.spec import AttachmentSpec as Attachment
 from .scene.spec import MuscleSpec as MuscleDef
@@ -253,7 +254,7 @@ def eval_muscles(
     if muscles.muscle_count == 0:
         return [] if record else None
     if mask is None:
-        kernel, mask = muscle_kernels.eval_muscles, _no_mask(body_f.device)
+        kernel, mask = muscle_kernels.eval_muscles, placeholder(wp.int32, body_f.device)
     else:
         kernel = impact_kernels.eval_muscles_masked
     launch = wp.launch(
@@ -286,17 +287,6 @@ def eval_muscles(
         record_cmd=record,
     )
     return [launch] if record else None
-
-
-_NO_MASK = {}
-
-
-def _no_mask(device) -> wp.array:
-    """A one-entry mask the unmasked muscle kernel is given (and never reads)."""
-    key = str(device)
-    if key not in _NO_MASK:
-        _NO_MASK[key] = wp.ones(1, dtype=wp.int32, device=device)
-    return _NO_MASK[key]
 
 
 @dataclass(frozen=True)

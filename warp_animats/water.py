@@ -23,6 +23,7 @@ from .kernels import impacts as impact_kernels
 from .kernels import water as water_kernels
 from .kernels import water_implicit as water_implicit_kernels
 from .mesh import TriangleSurface
+from .placeholders import placeholder
 from .scene.spec import DRAG_INTEGRATIONS, DRAG_RULES, Water
 
 __all__ = [
@@ -258,7 +259,7 @@ def eval_water(
             water_kernels.eval_water_exact_implicit: impact_kernels.eval_water_exact_implicit_masked,
             water_kernels.eval_water_exact_implicit_planar: impact_kernels.eval_water_exact_implicit_planar_masked,
         }[kernel]
-    copy_mask, mask_bodies = mask if mask is not None else (_no_mask(device), 1)
+    copy_mask, mask_bodies = mask if mask is not None else (placeholder(wp.int32, device), 1)
     launch = wp.launch(
         kernel,
         dim=tris.body_count,
@@ -296,7 +297,7 @@ def eval_water(
             copy_mask,
             int(mask_bodies),
         ],
-        outputs=[body_f, drag_jac if drag_jac is not None else _no_jacobian(device)],
+        outputs=[body_f, drag_jac if drag_jac is not None else placeholder(wp.spatial_matrix, device)],
         device=device,
         record_cmd=record,
     )
@@ -311,35 +312,6 @@ def _always_planar(water: Water, has_surface: int, mode: int) -> bool:
     )
 
 
-_NO_JACOBIAN = {}
-
-
-_NO_MASK = {}
-_NO_KICK = {}
-
-
-def _no_kick(device) -> wp.array:
-    """A one-entry kick array the implicit drag is given where every kick is ``dt`` (never read)."""
-    key = str(device)
-    if key not in _NO_KICK:
-        _NO_KICK[key] = wp.zeros(1, dtype=float, device=device)
-    return _NO_KICK[key]
-
-
-def _no_mask(device) -> wp.array:
-    """A one-entry mask the unmasked kernels are given (and never read)."""
-    key = str(device)
-    if key not in _NO_MASK:
-        _NO_MASK[key] = wp.ones(1, dtype=wp.int32, device=device)
-    return _NO_MASK[key]
-
-
-def _no_jacobian(device) -> wp.array:
-    """A one-matrix array the kernels without a Jacobian are given (and never write)."""
-    key = str(device)
-    if key not in _NO_JACOBIAN:
-        _NO_JACOBIAN[key] = wp.zeros(1, dtype=wp.spatial_matrix, device=device)
-    return _NO_JACOBIAN[key]
 
 
 def eval_implicit_drag(
@@ -383,9 +355,9 @@ def eval_implicit_drag(
             wp.vec3(*model.gravity),
             int(added),
             float(dt),
-            _no_kick(model.device) if kick is None else kick,
+            placeholder(float, model.device) if kick is None else kick,
             int(kick is not None),
-            _no_mask(model.device) if mask is None else mask,
+            placeholder(wp.int32, model.device) if mask is None else mask,
             int(model.bodies_per_copy),
         ],
         outputs=[body_f, inverse_mass6],

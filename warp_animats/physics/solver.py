@@ -23,6 +23,7 @@ from .. import added_mass
 from ..kernels import articulation as articulation_kernels
 from ..kernels import articulation_direct as direct_kernels
 from ..kernels import impacts as impact_kernels
+from ..placeholders import placeholder
 from ..scene.spec import IMPACT_MODES, JOINT_SOLVERS
 from . import backend
 from .model import Model
@@ -104,7 +105,6 @@ class Solver:
         self._inv_mass_w = wp.zeros(n, dtype=wp.mat33, device=d) if model.has_added_mass else None
         self.inverse_mass6: wp.array | None = None
         self._no_mass6 = wp.zeros(1, dtype=wp.spatial_matrix, device=d)
-        self._no_mask = wp.ones(1, dtype=wp.int32, device=d)  # what the unmasked projections are given, unread
         if self.config.solver == "direct":  # the direct solve's per-copy scratch (rows, their Jacobians, a matrix)
             nh = max(model.hinge_count, 1)
             self._limit_lambda = wp.zeros(nh, dtype=float, device=d)
@@ -218,7 +218,7 @@ class Solver:
             c = self.config
             inputs += [self._hinge_order, self._block_first, state_in.hinge_multiplier, self._limit_half, *sizes,
                        c.newton_iterations, float(c.newton_tolerance), c.newton_relinearize_after, self._scratch_slots,
-                       self._no_mask if mask is None else mask]
+                       placeholder(wp.int32, m.device) if mask is None else mask]
             scratch = [self._hinge_kind, self._hinge_factored, self._block_jac, self._block_axes, self._block_move,
                        self._block_matrix, self._block_factor, self._block_factor_inv, self._block_rhs, self._block_sol]
             outputs = [self._lambda, self._limit_lambda, *scratch, *outputs, self._iterate, state_out.hinge_multiplier]
@@ -227,7 +227,7 @@ class Solver:
             if mask is not None:
                 masked = impact_kernels.solve_hinges_added_mass_masked, impact_kernels.solve_hinges_masked
                 kernel = masked[0] if added else masked[1]
-            inputs += [*sizes, self.config.iterations, self._no_mask if mask is None else mask]
+            inputs += [*sizes, self.config.iterations, placeholder(wp.int32, m.device) if mask is None else mask]
             outputs = [self._lambda, *outputs]
         out.append(
             wp.launch(
