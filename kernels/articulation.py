@@ -82,8 +82,8 @@ def store_projected_twist(
 
 def _hinge_solver(added_mass: bool, masked: bool = False, module=None):
     """``solve_hinges`` (scalar inverse masses) or, with ``added_mass``, ``solve_hinges_added_mass`` (3x3); with
-    ``masked`` a copy whose ``copy_mask`` is 0 does nothing (``kernels/impacts.py`` builds those, in its ``module``:
-    the unmasked kernels ignore ``copy_mask`` and compile without them)."""
+    ``masked`` thread ``n`` solves copy ``copy_list[n]`` (-1: none; ``kernels/impacts.py`` builds those, in its
+    ``module``: the unmasked kernels ignore ``copy_list`` and compile without it)."""
 
     def solve_hinges(
         body_q_prev: wp.array(dtype=wp.transform),
@@ -105,7 +105,7 @@ def _hinge_solver(added_mass: bool, masked: bool = False, module=None):
         hinges_per_copy: int,
         bodies_per_copy: int,
         iterations: int,
-        copy_mask: wp.array(dtype=wp.int32),
+        copy_list: wp.array(dtype=wp.int32),
         dt: float,
         # outputs
         hinge_lambda: wp.array(dtype=float),
@@ -119,8 +119,9 @@ def _hinge_solver(added_mass: bool, masked: bool = False, module=None):
         body_qd_last: wp.array(dtype=wp.spatial_vector),
     ):
         n = wp.tid()
-        if wp.static(masked):
-            if copy_mask[n] == 0:
+        if wp.static(masked):  # thread n: the n-th listed copy
+            n = copy_list[n]
+            if n < 0:
                 return
         h0 = n * hinges_per_copy
         for h in range(hinges_per_copy):
@@ -274,30 +275,46 @@ def written_by_last_step(qd: wp.spatial_vector, last: wp.spatial_vector):
     return same
 
 
-@wp.kernel
-def eval_force_velocity(
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    body_qd_last: wp.array(dtype=wp.spatial_vector),
-    body_qd_prev: wp.array(dtype=wp.spatial_vector),
-    # outputs
-    body_qd_force: wp.array(dtype=wp.spatial_vector),
-):
-    """The twist at which a step evaluates velocity-dependent forces (drag, muscle and end-stop damping).
+def _force_velocity_kernel(masked: bool = False, module=None):
+    """``eval_force_velocity``; with ``masked`` thread ``b`` reads body ``b % per-copy`` of copy
+    ``copy_list[b // per-copy]`` (-1: none; ``kernels/impacts.py`` builds that one, in its ``module``: this one
+    ignores ``copy_list``)."""
 
-    The step is symplectic Euler: the velocity it carries is the mean over the last step, ``v(t - dt/2)``, half a
-    step behind the positions. Forces at that velocity make the scheme first order (the drag of a plate in free
-    decay: 0.33 mm off a fine run after 1 s at 1.25 ms). Extrapolated to the step's start, ``1.5 v(t - dt/2) -
-    0.5 v(t - 3 dt/2)`` (second order, stable for drag rates ``< 1 / dt``), the same decay is 0.004 mm off.
-    ``body_qd_last`` and ``body_qd_prev`` are the twists the last step wrote and started from: if the state's twist
-    is not the one the last step wrote (set from outside: a reset, a frozen copy, a test), there is no valid history
-    and the twist is used as it is. Writes nothing else, so it may be called any number of times between steps.
-    """
-    b = wp.tid()
-    qd = body_qd[b]
-    out = qd
-    if written_by_last_step(qd, body_qd_last[b]):
-        out = 1.5 * qd - 0.5 * body_qd_prev[b]
-    body_qd_force[b] = out
+    def eval_force_velocity(
+        body_qd: wp.array(dtype=wp.spatial_vector),
+        body_qd_last: wp.array(dtype=wp.spatial_vector),
+        body_qd_prev: wp.array(dtype=wp.spatial_vector),
+        copy_list: wp.array(dtype=wp.int32),
+        mask_bodies_per_copy: int,
+        # outputs
+        body_qd_force: wp.array(dtype=wp.spatial_vector),
+    ):
+        """The twist at which a step evaluates velocity-dependent forces (drag, muscle and end-stop damping).
+
+        The step is symplectic Euler: the velocity it carries is the mean over the last step, ``v(t - dt/2)``, half a
+        step behind the positions. Forces at that velocity make the scheme first order (the drag of a plate in free
+        decay: 0.33 mm off a fine run after 1 s at 1.25 ms). Extrapolated to the step's start, ``1.5 v(t - dt/2) -
+        0.5 v(t - 3 dt/2)`` (second order, stable for drag rates ``< 1 / dt``), the same decay is 0.004 mm off.
+        ``body_qd_last`` and ``body_qd_prev`` are the twists the last step wrote and started from: if the state's twist
+        is not the one the last step wrote (set from outside: a reset, a frozen copy, a test), there is no valid history
+        and the twist is used as it is. Writes nothing else, so it may be called any number of times between steps.
+        """
+        b = wp.tid()
+        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
+            listed = copy_list[b // mask_bodies_per_copy]
+            if listed < 0:
+                return
+            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
+        qd = body_qd[b]
+        out = qd
+        if written_by_last_step(qd, body_qd_last[b]):
+            out = 1.5 * qd - 0.5 * body_qd_prev[b]
+        body_qd_force[b] = out
+
+    return wp.Kernel(eval_force_velocity, key="eval_force_velocity" + ("_masked" if masked else ""), module=module)
+
+
+eval_force_velocity = _force_velocity_kernel()
 
 
 @wp.kernel

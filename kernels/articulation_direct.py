@@ -104,8 +104,8 @@ def matrix_kind(kind: int):
 def _direct_solver(added_mass: bool, mass6: bool = False, masked: bool = False, module=None):
     """``solve_hinges_direct`` (scalar inverse masses), with ``added_mass`` ``solve_hinges_direct_added_mass``, with
     ``mass6`` ``solve_hinges_direct_mass6`` (each body's world-frame 6x6 inverse mass ``body_inv_mass6``); with
-    ``masked`` a copy whose ``copy_mask`` is 0 does nothing (``kernels/impacts.py`` builds those, in its ``module``:
-    the unmasked kernels ignore ``copy_mask`` and compile without them)."""
+    ``masked`` thread ``n`` solves copy ``copy_list[n]`` (-1: none; ``kernels/impacts.py`` builds those, in its
+    ``module``: the unmasked kernels ignore ``copy_list`` and compile without it)."""
 
     def solve_hinges_direct(
         body_q_prev: wp.array(dtype=wp.transform),
@@ -135,7 +135,7 @@ def _direct_solver(added_mass: bool, mass6: bool = False, masked: bool = False, 
         newton_tolerance: float,
         relinearize_after: int,
         scratch_slots: int,
-        copy_mask: wp.array(dtype=wp.int32),
+        copy_list: wp.array(dtype=wp.int32),
         dt: float,
         # outputs
         hinge_lambda: wp.array(dtype=float),
@@ -162,8 +162,9 @@ def _direct_solver(added_mass: bool, mass6: bool = False, masked: bool = False, 
         hinge_multiplier: wp.array(dtype=wp.spatial_vector),
     ):
         n = wp.tid()
-        if wp.static(masked):
-            if copy_mask[n] == 0:
+        if wp.static(masked):  # thread n: the n-th listed copy
+            n = copy_list[n]
+            if n < 0:
                 return
         nh = hinges_per_copy
         h0 = n * nh

@@ -11,12 +11,14 @@ change instead. One thread per copy or body; no atomics.
 
 import warp as wp
 
-from . import articulation, articulation_direct, muscles, water, water_implicit
+from . import added_mass, articulation, articulation_direct, joints, muscles, water, water_implicit
 from .articulation import written_by_last_step
 from .joints import hinge_angle
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
 wp.set_module_options({"enable_backward": False})
+
+_MODULE = wp.get_module(__name__)
 
 #: A hinge this close to a hard limit (rad) is on it: the projection leaves it there to float32 rounding of the angle
 #: (~1e-6 rad); a step's motion near a limit is 1e-3 to 1e-1 rad.
@@ -79,58 +81,88 @@ def step_before(copy_split_before: wp.array(dtype=wp.int32), b: int, bodies_per_
     return before
 
 
-@wp.kernel
-def scale_kick(
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    body_qd_last: wp.array(dtype=wp.spatial_vector),
-    copy_split_before: wp.array(dtype=wp.int32),
-    body_mass: wp.array(dtype=float),
-    gravity: wp.vec3,
-    bodies_per_copy: int,
-    substeps: int,
-    dt: float,
-    step: float,
-    # outputs
-    body_f: wp.array(dtype=wp.spatial_vector),
-):
-    """The wrench of a step of length ``step`` whose state a step of ``dt / substeps`` (``copy_split_before``) or
-    ``dt`` wrote, scaled by ``(h_before + step) / (2 step)`` with the gravity it adds; unchanged where the lengths
-    are equal or the state is not the one a step wrote (``body_qd`` differs from ``body_qd_last``: a reset)."""
-    b = wp.tid()
-    before = step_before(copy_split_before, b, bodies_per_copy, substeps, dt)
-    if before != step and written_by_last_step(body_qd[b], body_qd_last[b]):
-        c = (before + step) / (2.0 * step)
-        f = body_f[b]
-        body_f[b] = wp.spatial_vector(
-            c * wp.spatial_top(f), c * wp.spatial_bottom(f) + ((c - 1.0) * body_mass[b]) * gravity
-        )
+def _scale_kick_kernel(masked: bool = False):
+    """``scale_kick``; with ``masked`` thread ``b`` for body ``b % per-copy`` of copy ``copy_list[b // per-copy]``
+    (-1: none; the first substep of a split step)."""
+
+    def scale_kick(
+        body_qd: wp.array(dtype=wp.spatial_vector),
+        body_qd_last: wp.array(dtype=wp.spatial_vector),
+        copy_split_before: wp.array(dtype=wp.int32),
+        body_mass: wp.array(dtype=float),
+        gravity: wp.vec3,
+        bodies_per_copy: int,
+        substeps: int,
+        dt: float,
+        step: float,
+        copy_list: wp.array(dtype=wp.int32),
+        mask_bodies_per_copy: int,
+        # outputs
+        body_f: wp.array(dtype=wp.spatial_vector),
+    ):
+        """The wrench of a step of length ``step`` whose state a step of ``dt / substeps`` (``copy_split_before``) or
+        ``dt`` wrote, scaled by ``(h_before + step) / (2 step)`` with the gravity it adds; unchanged where the lengths
+        are equal or the state is not the one a step wrote (``body_qd`` differs from ``body_qd_last``: a reset)."""
+        b = wp.tid()
+        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
+            listed = copy_list[b // mask_bodies_per_copy]
+            if listed < 0:
+                return
+            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
+        before = step_before(copy_split_before, b, bodies_per_copy, substeps, dt)
+        if before != step and written_by_last_step(body_qd[b], body_qd_last[b]):
+            c = (before + step) / (2.0 * step)
+            f = body_f[b]
+            body_f[b] = wp.spatial_vector(
+                c * wp.spatial_top(f), c * wp.spatial_bottom(f) + ((c - 1.0) * body_mass[b]) * gravity
+            )
+
+    return wp.Kernel(scale_kick, key="scale_kick" + ("_masked" if masked else ""), module=_MODULE)
 
 
-@wp.kernel
-def eval_kick_lengths(
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    body_qd_last: wp.array(dtype=wp.spatial_vector),
-    copy_split_before: wp.array(dtype=wp.int32),
-    bodies_per_copy: int,
-    substeps: int,
-    dt: float,
-    step: float,
-    # outputs
-    body_kick: wp.array(dtype=float),
-):
-    """Each body's kick length for a step of length ``step``, ``(h_before + step) / 2`` (implicit drag: the velocity
-    change it integrates; :func:`scale_kick` for explicit forces), ``step`` where the state is not a step's."""
-    b = wp.tid()
-    before = step_before(copy_split_before, b, bodies_per_copy, substeps, dt)
-    kick = step
-    if before != step and written_by_last_step(body_qd[b], body_qd_last[b]):
-        kick = 0.5 * (before + step)
-    body_kick[b] = kick
+scale_kick = _scale_kick_kernel()
+
+
+def _kick_lengths_kernel(masked: bool = False):
+    """``eval_kick_lengths``; with ``masked`` thread ``b`` for body ``b % per-copy`` of copy
+    ``copy_list[b // per-copy]`` (-1: none; the first substep of a split step)."""
+
+    def eval_kick_lengths(
+        body_qd: wp.array(dtype=wp.spatial_vector),
+        body_qd_last: wp.array(dtype=wp.spatial_vector),
+        copy_split_before: wp.array(dtype=wp.int32),
+        bodies_per_copy: int,
+        substeps: int,
+        dt: float,
+        step: float,
+        copy_list: wp.array(dtype=wp.int32),
+        mask_bodies_per_copy: int,
+        # outputs
+        body_kick: wp.array(dtype=float),
+    ):
+        """Each body's kick length for a step of length ``step``, ``(h_before + step) / 2`` (implicit drag: the velocity
+        change it integrates; :func:`scale_kick` for explicit forces), ``step`` where the state is not a step's."""
+        b = wp.tid()
+        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
+            listed = copy_list[b // mask_bodies_per_copy]
+            if listed < 0:
+                return
+            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
+        before = step_before(copy_split_before, b, bodies_per_copy, substeps, dt)
+        kick = step
+        if before != step and written_by_last_step(body_qd[b], body_qd_last[b]):
+            kick = 0.5 * (before + step)
+        body_kick[b] = kick
+
+    return wp.Kernel(eval_kick_lengths, key="eval_kick_lengths" + ("_masked" if masked else ""), module=_MODULE)
+
+
+eval_kick_lengths = _kick_lengths_kernel()
 
 
 @wp.kernel
 def copy_split_copies(
-    copy_split: wp.array(dtype=wp.int32),
+    copy_list: wp.array(dtype=wp.int32),
     src_q: wp.array(dtype=wp.transform),
     src_qd: wp.array(dtype=wp.spatial_vector),
     src_qd_prev: wp.array(dtype=wp.spatial_vector),
@@ -145,18 +177,38 @@ def copy_split_copies(
     dst_qd_last: wp.array(dtype=wp.spatial_vector),
     dst_multiplier: wp.array(dtype=wp.spatial_vector),
 ):
-    """Copies the pose, twist, twist history and hinge multipliers of every copy with ``copy_split`` set."""
-    n = wp.tid()
-    if copy_split[n] != 0:
-        for k in range(bodies_per_copy):
-            b = n * bodies_per_copy + k
-            dst_q[b] = src_q[b]
-            dst_qd[b] = src_qd[b]
-            dst_qd_prev[b] = src_qd_prev[b]
-            dst_qd_last[b] = src_qd_last[b]
-        for h in range(hinges_per_copy):
-            j = n * hinges_per_copy + h
-            dst_multiplier[j] = src_multiplier[j]
+    """Copies the pose, twist, twist history and hinge multipliers of the listed copies: thread ``n`` those of copy
+    ``copy_list[n]`` (-1: none)."""
+    n = copy_list[wp.tid()]
+    if n < 0:
+        return
+    for k in range(bodies_per_copy):
+        b = n * bodies_per_copy + k
+        dst_q[b] = src_q[b]
+        dst_qd[b] = src_qd[b]
+        dst_qd_prev[b] = src_qd_prev[b]
+        dst_qd_last[b] = src_qd_last[b]
+    for h in range(hinges_per_copy):
+        j = n * hinges_per_copy + h
+        dst_multiplier[j] = src_multiplier[j]
+
+
+@wp.kernel
+def eval_split_list(
+    copy_split: wp.array(dtype=wp.int32),
+    copies: int,
+    # outputs
+    copy_list: wp.array(dtype=wp.int32),
+):
+    """One thread: ``copy_list`` the copies with ``copy_split`` set, in increasing order, then -1 (on the device; the
+    CPU writes the same list from the host)."""
+    k = int(0)
+    for n in range(copies):
+        if copy_split[n] != 0:
+            copy_list[k] = n
+            k += 1
+    for n in range(k, copies):
+        copy_list[n] = -1
 
 
 @wp.kernel
@@ -170,10 +222,8 @@ def store_split(
     copy_split_before[n] = copy_split[n]
 
 
-#: The substeps' water, implicit drag, muscles and hinge projections, masked to the copies that split
-#: (``copy_mask``): the step's kernels with a copy whose mask is 0 returning at once, compiled in this module so that
-#: the step's own do not grow.
-_MODULE = wp.get_module(__name__)
+#: The substeps' kernels: the step's own with each thread given a copy of ``copy_list`` (the copies that split, then
+#: -1; on the CPU launched over the listed copies only), compiled in this module so that the step's own do not grow.
 eval_water_centroid_masked = water._water_kernel(False, False, masked=True, module=_MODULE)
 eval_water_exact_masked = water._water_kernel(True, False, masked=True, module=_MODULE)
 eval_water_centroid_implicit_masked = water._water_kernel(False, True, masked=True, module=_MODULE)
@@ -186,3 +236,9 @@ solve_hinges_direct_added_mass_masked = articulation_direct._direct_solver(True,
 solve_hinges_direct_mass6_masked = articulation_direct._direct_solver(False, True, masked=True, module=_MODULE)
 eval_implicit_drag_masked = water_implicit._implicit_drag_kernel(masked=True, module=_MODULE)
 eval_muscles_masked = muscles._muscles_kernel(masked=True, module=_MODULE)
+integrate_bodies_added_mass_masked = added_mass._integrate_added_mass_kernel(masked=True, module=_MODULE)
+eval_force_velocity_masked = articulation._force_velocity_kernel(masked=True, module=_MODULE)
+eval_hinge_torques_masked = joints._hinge_torques_kernel(masked=True, module=_MODULE)
+eval_added_mass_forces_masked = added_mass._added_mass_forces_kernel(masked=True, module=_MODULE)
+scale_kick_masked = _scale_kick_kernel(masked=True)
+eval_kick_lengths_masked = _kick_lengths_kernel(masked=True)

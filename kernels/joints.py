@@ -136,48 +136,60 @@ def eval_hinge_torque(
         body_f[bp] = body_f[bp] + wp.spatial_vector(-t, wp.vec3(0.0))
 
 
-@wp.kernel
-def eval_hinge_torques(
+def _hinge_torques_kernel(masked: bool = False, module=None):
+    """``eval_hinge_torques``; with ``masked`` thread ``c`` evaluates copy ``copy_list[c]`` (-1: none;
+    ``kernels/impacts.py`` builds that one, in its ``module``: this one ignores ``copy_list``)."""
 
-    body_q: wp.array(dtype=wp.transform),
-    body_qd: wp.array(dtype=wp.spatial_vector),
-    hinge_parent: wp.array(dtype=wp.int32),
-    hinge_child: wp.array(dtype=wp.int32),
-    hinge_X_p: wp.array(dtype=wp.transform),
-    hinge_X_c: wp.array(dtype=wp.transform),
-    hinge_axis: wp.array(dtype=wp.vec3),
-    hinge_stiffness: wp.array(dtype=float),
-    hinge_target: wp.array(dtype=float),
-    hinge_target_prev: wp.array(dtype=float),
-    hinge_damping: wp.array(dtype=float),
-    hinge_lower: wp.array(dtype=float),
-    hinge_upper: wp.array(dtype=float),
-    hinge_limit_ke: wp.array(dtype=float),
-    hinge_limit_kd: wp.array(dtype=float),
-    hinges_per_copy: int,
-    # outputs
-    body_f: wp.array(dtype=wp.spatial_vector),
-):
-    """One thread per copy: its hinges' torques (``eval_hinge_torque``) in order, so each body's sum has a fixed
-    order on any device."""
-    c = wp.tid()
-    for k in range(hinges_per_copy):
-        eval_hinge_torque(
-            c * hinges_per_copy + k,
-            body_q,
-            body_qd,
-            hinge_parent,
-            hinge_child,
-            hinge_X_p,
-            hinge_X_c,
-            hinge_axis,
-            hinge_stiffness,
-            hinge_target,
-            hinge_target_prev,
-            hinge_damping,
-            hinge_lower,
-            hinge_upper,
-            hinge_limit_ke,
-            hinge_limit_kd,
-            body_f,
-        )
+    def eval_hinge_torques(
+        body_q: wp.array(dtype=wp.transform),
+        body_qd: wp.array(dtype=wp.spatial_vector),
+        hinge_parent: wp.array(dtype=wp.int32),
+        hinge_child: wp.array(dtype=wp.int32),
+        hinge_X_p: wp.array(dtype=wp.transform),
+        hinge_X_c: wp.array(dtype=wp.transform),
+        hinge_axis: wp.array(dtype=wp.vec3),
+        hinge_stiffness: wp.array(dtype=float),
+        hinge_target: wp.array(dtype=float),
+        hinge_target_prev: wp.array(dtype=float),
+        hinge_damping: wp.array(dtype=float),
+        hinge_lower: wp.array(dtype=float),
+        hinge_upper: wp.array(dtype=float),
+        hinge_limit_ke: wp.array(dtype=float),
+        hinge_limit_kd: wp.array(dtype=float),
+        hinges_per_copy: int,
+        copy_list: wp.array(dtype=wp.int32),
+        # outputs
+        body_f: wp.array(dtype=wp.spatial_vector),
+    ):
+        """One thread per copy: its hinges' torques (``eval_hinge_torque``) in order, so each body's sum has a fixed
+        order on any device."""
+        c = wp.tid()
+        if wp.static(masked):  # thread c: the c-th listed copy
+            c = copy_list[c]
+            if c < 0:
+                return
+        for k in range(hinges_per_copy):
+            eval_hinge_torque(
+                c * hinges_per_copy + k,
+                body_q,
+                body_qd,
+                hinge_parent,
+                hinge_child,
+                hinge_X_p,
+                hinge_X_c,
+                hinge_axis,
+                hinge_stiffness,
+                hinge_target,
+                hinge_target_prev,
+                hinge_damping,
+                hinge_lower,
+                hinge_upper,
+                hinge_limit_ke,
+                hinge_limit_kd,
+                body_f,
+            )
+
+    return wp.Kernel(eval_hinge_torques, key="eval_hinge_torques" + ("_masked" if masked else ""), module=module)
+
+
+eval_hinge_torques = _hinge_torques_kernel()

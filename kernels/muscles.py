@@ -164,8 +164,8 @@ def eval_muscle(
 
 
 def _muscles_kernel(masked: bool = False, module=None):
-    """``eval_muscles``; with ``masked`` a copy whose ``copy_mask`` is 0 does nothing (``kernels/impacts.py`` builds
-    that one, in its ``module``: this one ignores ``copy_mask``)."""
+    """``eval_muscles``; with ``masked`` thread ``c`` evaluates copy ``copy_list[c]`` (-1: none;
+    ``kernels/impacts.py`` builds that one, in its ``module``: this one ignores ``copy_list``)."""
 
     def eval_muscles(
         body_q: wp.array(dtype=wp.transform),
@@ -187,7 +187,7 @@ def _muscles_kernel(masked: bool = False, module=None):
         command: wp.array(dtype=float),
         command_prev: wp.array(dtype=float),
         muscles_per_copy: int,
-        copy_mask: wp.array(dtype=wp.int32),
+        copy_list: wp.array(dtype=wp.int32),
         # outputs
         muscle_length: wp.array(dtype=float),
         muscle_velocity: wp.array(dtype=float),
@@ -196,8 +196,9 @@ def _muscles_kernel(masked: bool = False, module=None):
     ):
         """One thread per copy: its muscles in order (``eval_muscle``), so each body's sum has a fixed order."""
         c = wp.tid()
-        if wp.static(masked):
-            if copy_mask[c] == 0:
+        if wp.static(masked):  # thread c: the c-th listed copy
+            c = copy_list[c]
+            if c < 0:
                 return
         for k in range(muscles_per_copy):
             eval_muscle(

@@ -391,8 +391,9 @@ def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False, masked
     ``planar_only`` (exact, with the Jacobian) every body takes the fast path and the general one is not compiled:
     for a launch where the fast path's conditions hold for every body whatever its pose (no surface, no
     per-triangle pressure, no linear drag or skin friction; ``water.eval_water`` picks it), the same results bit
-    for bit in a smaller function. With ``masked`` a body whose copy's ``copy_mask`` is 0 does nothing
-    (``kernels/impacts.py`` builds those, in its ``module``: the others ignore ``copy_mask``)."""
+    for bit in a smaller function. With ``masked`` thread ``b`` evaluates body ``b % per-copy`` of copy
+    ``copy_list[b // per-copy]`` (-1: none; ``kernels/impacts.py`` builds those, in its ``module``: the others ignore
+    ``copy_list``)."""
 
     def eval_water(
         body_q: wp.array(dtype=wp.transform),
@@ -425,7 +426,7 @@ def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False, masked
         c_lin: float,
         c_skin: float,
         overwrite: int,
-        copy_mask: wp.array(dtype=wp.int32),
+        copy_list: wp.array(dtype=wp.int32),
         mask_bodies_per_copy: int,
         # outputs
         body_f: wp.array(dtype=wp.spatial_vector),
@@ -438,9 +439,11 @@ def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False, masked
         form: over a closed mesh the exact per-triangle integral is ``rho V g`` up through the centroid of volume.
         """
         b = wp.tid()
-        if wp.static(masked):
-            if copy_mask[b // mask_bodies_per_copy] == 0:
+        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
+            listed = copy_list[b // mask_bodies_per_copy]
+            if listed < 0:
                 return
+            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         X = body_q[b]
         rot = wp.transform_get_rotation(X)
         qd = body_qd[b]

@@ -108,8 +108,9 @@ def assemble_jacobian(aa: wp.mat33, al: wp.mat33, ll: wp.mat33):
 
 
 def _implicit_drag_kernel(masked: bool = False, module=None):
-    """``eval_implicit_drag``; with ``masked`` a body whose copy's ``copy_mask`` is 0 does nothing
-    (``kernels/impacts.py`` builds that one, in its ``module``: this one ignores ``copy_mask``)."""
+    """``eval_implicit_drag``; with ``masked`` thread ``b`` evaluates body ``b % per-copy`` of copy
+    ``copy_list[b // per-copy]`` (-1: none; ``kernels/impacts.py`` builds that one, in its ``module``: this one
+    ignores ``copy_list``)."""
 
     def eval_implicit_drag(
         body_q: wp.array(dtype=wp.transform),
@@ -124,7 +125,7 @@ def _implicit_drag_kernel(masked: bool = False, module=None):
         dt: float,
         body_kick: wp.array(dtype=float),
         kick_per_body: int,
-        copy_mask: wp.array(dtype=wp.int32),
+        copy_list: wp.array(dtype=wp.int32),
         mask_bodies_per_copy: int,
         # outputs
         body_f: wp.array(dtype=wp.spatial_vector),
@@ -141,9 +142,11 @@ def _implicit_drag_kernel(masked: bool = False, module=None):
         steps of unequal lengths, refined impacts: ``(M - k J / 2) dxi = k F``), the wrench still that of a step ``dt``.
         """
         b = wp.tid()
-        if wp.static(masked):
-            if copy_mask[b // mask_bodies_per_copy] == 0:
+        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
+            listed = copy_list[b // mask_bodies_per_copy]
+            if listed < 0:
                 return
+            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         rot = wp.transform_get_rotation(body_q[b])
         qd = body_qd[b]
         f = body_f[b]

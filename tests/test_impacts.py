@@ -128,13 +128,16 @@ def test_a_scene_takes_the_option_and_names_a_bad_one(tmp_path):
     from warp_animats.scene import SceneError, load_scene
     from warp_animats.scene.parse import scene_path
 
-    text = scene_path("plate_fish").read_text()
+    # the shipped fish's own impact options taken out, then set here
+    lines = scene_path("plate_fish").read_text().splitlines()
+    text = "\n".join(x for x in lines if not x.startswith(("impacts =", "impact_substeps ="))) + "\n"
     text = text.replace('\ndrag_integration = "implicit"', '\ndrag_integration = "explicit"')
     good = tmp_path / "fish.toml"
-    refined = '\njoint_solver = "direct"\nimpacts = "refined"\nimpact_substeps = 4'
-    good.write_text(text.replace('\njoint_solver = "direct"', refined))
-    sim = load_scene(str(good)).simulation
-    assert (sim.impacts, sim.impact_substeps) == ("refined", 4)
+    for mode, k in (("step", 8), ("refined", 4), ("refined", 3)):
+        options = f'\njoint_solver = "direct"\nimpacts = "{mode}"\nimpact_substeps = {k}'
+        good.write_text(text.replace('\njoint_solver = "direct"', options))
+        sim = load_scene(str(good)).simulation
+        assert (sim.impacts, sim.impact_substeps) == (mode, k)
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace('\njoint_solver = "direct"', '\njoint_solver = "direct"\nimpacts = "located"'))
     with pytest.raises(SceneError, match="impacts"):
@@ -159,7 +162,7 @@ def test_the_step_study_takes_refined_impacts_with_either_drag(capsys):
     assert err.value.code == 2 and "--impacts" in capsys.readouterr().err
 
 
-def test_the_masked_water_and_projections_compute_only_the_masked_in_copies():
+def test_the_listed_water_and_steps_compute_only_the_listed_copies():
     import warp as wp
 
     from warp_animats.water import eval_water
@@ -171,10 +174,12 @@ def test_the_masked_water_and_projections_compute_only_the_masked_in_copies():
         q[3, 0] += 0.01
         w.state.body_q.assign(q)
         w.state.body_qd.assign(np.tile([[0.0, 0.0, 3.0, 0.1, 0.0, 0.0]], (4, 1)).astype(np.float32))
-        model, mask = w.model, wp.array([1, 0], dtype=wp.int32, device="cpu")
+        # copy 1 alone, then -1: thread 0 gets copy 1, thread 1 nothing
+        model, listed = w.model, wp.array([1, -1], dtype=wp.int32, device="cpu")
         full, part = w.model.state(), w.model.state()
-        for out, m in ((full, None), (part, mask)):
-            w.state.body_f.fill_(7.0)  # a sentinel the masked water must leave
+        part.body_q.fill_(5.0)  # a sentinel the listed step must leave in copy 0
+        for out, m in ((full, None), (part, listed)):
+            w.state.body_f.fill_(7.0)  # a sentinel the listed water must leave
             eval_water(w.water, w.triangles, w.state.body_q, w.state.body_qd, model.body_com, w.state.body_f,
                        overwrite=True, mask=None if m is None else (m, model.bodies_per_copy))
             f = w.state.body_f.numpy().copy()
@@ -182,17 +187,17 @@ def test_the_masked_water_and_projections_compute_only_the_masked_in_copies():
             if m is None:
                 f_full = f
             else:
-                np.testing.assert_array_equal(f[:2], f_full[:2])  # the copy in the mask: the same bits
-                assert (f[2:] == 7.0).all()  # the other: untouched
-        np.testing.assert_array_equal(part.body_q.numpy()[:2], full.body_q.numpy()[:2])
-        assert np.abs(part.body_q.numpy()[2:] - full.body_q.numpy()[2:]).max() > 1e-4  # copy 1: not projected
-    # the implicit drag's water writes its Jacobians where the mask lets it, and nowhere else
+                np.testing.assert_array_equal(f[2:], f_full[2:])  # the listed copy: the same bits
+                assert (f[:2] == 7.0).all()  # the other: untouched
+        np.testing.assert_array_equal(part.body_q.numpy()[2:], full.body_q.numpy()[2:])
+        assert (part.body_q.numpy()[:2] == 5.0).all()  # copy 0: not stepped
+    # the implicit drag's water writes its Jacobians for the listed copy, and nowhere else
     jac = [wp.full(4, wp.spatial_matrix(*([3.0] * 36)), dtype=wp.spatial_matrix, device="cpu") for _ in range(2)]
-    for j, m in zip(jac, (None, mask)):
+    for j, m in zip(jac, (None, listed)):
         eval_water(w.water, w.triangles, w.state.body_q, w.state.body_qd, model.body_com, w.state.body_f,
                    overwrite=True, drag_jac=j, mask=None if m is None else (m, model.bodies_per_copy))
-    np.testing.assert_array_equal(jac[1].numpy()[:2], jac[0].numpy()[:2])
-    assert (jac[1].numpy()[2:] == 3.0).all() and not (jac[0].numpy()[2:] == 3.0).all()
+    np.testing.assert_array_equal(jac[1].numpy()[2:], jac[0].numpy()[2:])
+    assert (jac[1].numpy()[:2] == 3.0).all() and not (jac[0].numpy()[:2] == 3.0).all()
 
 
 @pytest.mark.parametrize("drag", ["explicit", "implicit"])

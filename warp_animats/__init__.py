@@ -8,7 +8,7 @@ import importlib.util as _util
 import os as _os
 import sys as _sys
 
-__version__ = "0.7.2"
+__version__ = "0.8.0"
 
 
 def _map_checkout_folders() -> None:

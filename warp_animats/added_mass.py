@@ -16,6 +16,7 @@ import numpy as np
 import warp as wp
 
 from .kernels import added_mass as kernels
+from .placeholders import placeholder
 
 __all__ = [
     "BOX_SCALE",
@@ -96,11 +97,15 @@ def body_added_mass(shape: str, size, density: float) -> tuple[np.ndarray, np.nd
     raise ValueError(f"no added-mass tensor for shape {shape!r}")
 
 
-def integrate_bodies_added_mass(model, state_in, state_out, dt: float, *, record: bool):
+def integrate_bodies_added_mass(model, state_in, state_out, dt: float, *, record: bool, mask=None):
     """The unconstrained step with each body's effective 3x3 mass and inertia (model with added mass); with
-    ``record`` the launch is returned, not run."""
+    ``record`` the launch is returned, not run; with ``mask`` (int32 [copies], the copies, then -1:
+    ``ImpactSplit.copy_list``) only the listed copies' bodies."""
+    from .kernels import impacts as impact_kernels  # the masked variant: compiled only where refined impacts run
+
+    kernel = kernels.integrate_bodies_added_mass if mask is None else impact_kernels.integrate_bodies_added_mass_masked
     return wp.launch(
-        kernels.integrate_bodies_added_mass,
+        kernel,
         dim=model.body_count,
         inputs=[
             state_in.body_q,
@@ -113,6 +118,8 @@ def integrate_bodies_added_mass(model, state_in, state_out, dt: float, *, record
             model.body_eff_inv_inertia,
             wp.vec3(*model.gravity),
             float(dt),
+            placeholder(wp.int32, model.device) if mask is None else mask,
+            model.bodies_per_copy,
         ],
         outputs=[state_out.body_q, state_out.body_qd],
         device=model.device,
@@ -120,14 +127,21 @@ def integrate_bodies_added_mass(model, state_in, state_out, dt: float, *, record
     )
 
 
-def eval_added_mass_forces(model, body_q, body_qd, body_f, *, current=(0.0, 0.0, 0.0), record: bool = False):
+def eval_added_mass_forces(
+    model, body_q, body_qd, body_f, *, current=(0.0, 0.0, 0.0), mask=None, record: bool = False
+):
     """Adds the Kirchhoff and Munk terms of every body at the twist ``body_qd`` (relative to the water's uniform
-    ``current``, m/s) to ``body_f``; with ``record`` returns the launch."""
+    ``current``, m/s) to ``body_f``; with ``record`` returns the launch; with ``mask`` (int32 [copies], the copies,
+    then -1: ``ImpactSplit.copy_list``) only the listed copies' bodies."""
+    from .kernels import impacts as impact_kernels  # the masked variant: compiled only where refined impacts run
+
+    kernel = kernels.eval_added_mass_forces if mask is None else impact_kernels.eval_added_mass_forces_masked
     return wp.launch(
-        kernels.eval_added_mass_forces,
+        kernel,
         dim=model.body_count,
         inputs=[
-            body_q, body_qd, model.body_added_mass, model.body_added_inertia, wp.vec3(*[float(c) for c in current])
+            body_q, body_qd, model.body_added_mass, model.body_added_inertia, wp.vec3(*[float(c) for c in current]),
+            placeholder(wp.int32, model.device) if mask is None else mask, model.bodies_per_copy,
         ],
         outputs=[body_f],
         device=model.device,

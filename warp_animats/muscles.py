@@ -248,8 +248,9 @@ def eval_muscles(
     With ``command_prev`` (the commands of the last step, a zero-order hold) a muscle whose command changed pulls
     with the mean of its tensions under both, one whose previous command is NaN with half its tension.
 
-    With ``mask`` (int32 [copies]) only the copies whose entry is nonzero are computed (the substeps of refined
-    impacts). With ``record`` the launch is returned as a ``wp.Launch`` (not run) for replay with ``.launch()``.
+    With ``mask`` (int32 [copies], the copies to compute, then -1: ``ImpactSplit.copy_list``) only the listed
+    copies are computed (the substeps of refined impacts). With ``record`` the launch is returned as a
+    ``wp.Launch`` (not run) for replay with ``.launch()``.
     """
     if muscles.muscle_count == 0:
         return [] if record else None

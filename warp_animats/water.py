@@ -230,8 +230,9 @@ def eval_water(
         overwrite: Store the water wrench into ``body_f`` instead of adding it (no need to clear it first).
         drag_jac: Optional output, spatial_matrix [B]: each body's pressure-drag Jacobian ``dF/d(omega, v)`` in its
             body frame (rows and columns angular then linear; N s/m, N s, N m s), for :func:`eval_implicit_drag`.
-        mask: Optional ``(copy_mask, bodies_per_copy)``: only the bodies of copies whose int32 mask is nonzero are
-            computed, the others' ``body_f`` (and ``drag_jac``) left as they were (the substeps of refined impacts).
+        mask: Optional ``(copy_list, bodies_per_copy)``: only the bodies of the copies listed in the int32
+            ``copy_list`` (the copies, then -1; ``ImpactSplit.copy_list``) are computed, the others' ``body_f`` (and
+            ``drag_jac``) left as they were (the substeps of refined impacts).
         record: Return the launch (in a list) as a ``wp.Launch`` object, not run, for replay with ``.launch()``.
 
     Returns:
@@ -259,7 +260,7 @@ def eval_water(
             water_kernels.eval_water_exact_implicit: impact_kernels.eval_water_exact_implicit_masked,
             water_kernels.eval_water_exact_implicit_planar: impact_kernels.eval_water_exact_implicit_planar_masked,
         }[kernel]
-    copy_mask, mask_bodies = mask if mask is not None else (placeholder(wp.int32, device), 1)
+    copy_list, mask_bodies = mask if mask is not None else (placeholder(wp.int32, device), 1)
     launch = wp.launch(
         kernel,
         dim=tris.body_count,
@@ -294,7 +295,7 @@ def eval_water(
             float(water.linear_drag),
             float(water.skin_friction),
             int(overwrite),
-            copy_mask,
+            copy_list,
             int(mask_bodies),
         ],
         outputs=[body_f, drag_jac if drag_jac is not None else placeholder(wp.spatial_matrix, device)],
@@ -334,8 +335,8 @@ def eval_implicit_drag(
             columns angular then linear), for the hinge projection (``Solver.inverse_mass6``).
         kick: Optional float32 [B]: each body's kick length, s, where it is not ``dt`` (refined impacts: a step
             after one of another length; ``dt`` then only converts the velocity change into the step's wrench).
-        mask: Optional int32 [copies]: only the bodies of copies whose entry is nonzero are computed (the substeps of
-            refined impacts).
+        mask: Optional int32 [copies], the copies to compute, then -1 (``ImpactSplit.copy_list``): only their
+            bodies are computed (the substeps of refined impacts).
         record: Return the launch (in a list), not run.
     """
     added = bool(model.has_added_mass)

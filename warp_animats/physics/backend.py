@@ -188,9 +188,55 @@ def build_articulation(bodies, hinges, *, copies: int, device) -> Articulation:
     )
 
 
-def integrate_bodies(model, state_in, state_out, dt: float, *, record: bool) -> wp.Launch | None:
+@wp.kernel(enable_backward=False, module="unique")
+def integrate_bodies_masked(
+    body_q: wp.array(dtype=wp.transform),
+    body_qd: wp.array(dtype=wp.spatial_vector),
+    body_f: wp.array(dtype=wp.spatial_vector),
+    body_com: wp.array(dtype=wp.vec3),
+    body_inertia: wp.array(dtype=wp.mat33),
+    body_inv_mass: wp.array(dtype=float),
+    body_inv_inertia: wp.array(dtype=wp.mat33),
+    gravity: wp.vec3,
+    dt: float,
+    copy_list: wp.array(dtype=wp.int32),
+    bodies_per_copy: int,
+    # outputs
+    body_q_new: wp.array(dtype=wp.transform),
+    body_qd_new: wp.array(dtype=wp.spatial_vector),
+):
+    """warp.sim's ``integrate_bodies`` (its ``integrate_rigid_body``, no angular damping) for the listed copies'
+    bodies: thread ``b`` steps body ``b % bodies_per_copy`` of copy ``copy_list[b // bodies_per_copy]`` (-1: none);
+    the others' outputs are left as they were (refined impacts' substeps)."""
+    b = wp.tid()
+    listed = copy_list[b // bodies_per_copy]
+    if listed < 0:
+        return
+    b = listed * bodies_per_copy + b % bodies_per_copy
+    q_new, qd_new = wp.sim.integrator.integrate_rigid_body(
+        body_q[b], body_qd[b], body_f[b], body_com[b], body_inertia[b], body_inv_mass[b], body_inv_inertia[b],
+        gravity, 0.0, dt,
+    )
+    body_q_new[b] = q_new
+    body_qd_new[b] = qd_new
+
+
+def integrate_bodies(model, state_in, state_out, dt: float, *, record: bool, mask=None) -> wp.Launch | None:
     """warp.sim's unconstrained step of every body (forces in ``state_in.body_f``, gravity, gyroscopic term,
-    symplectic Euler) from ``state_in`` into ``state_out``; with ``record`` the launch is returned, not run."""
+    symplectic Euler) from ``state_in`` into ``state_out``; with ``record`` the launch is returned, not run. With
+    ``mask`` (``ImpactSplit.copy_list``, int32 [copies]: the copies to step, then -1) only the listed copies' bodies
+    are stepped, bit for bit as without."""
+    if mask is not None:
+        return wp.launch(
+            integrate_bodies_masked,
+            dim=model.body_count,
+            inputs=[state_in.body_q, state_in.body_qd, state_in.body_f, model.body_com, model.body_inertia,
+                    model.body_inv_mass, model.body_inv_inertia, wp.vec3(*model.gravity), float(dt), mask,
+                    model.bodies_per_copy],
+            outputs=[state_out.body_q, state_out.body_qd],
+            device=model.device,
+            record_cmd=record,
+        )
     return wp.launch(
         wp.sim.integrator.integrate_bodies,
         dim=model.body_count,
@@ -234,10 +280,11 @@ class Replay:
     """
 
     def __init__(self, launches):
-        self._calls = [_replayer(x) for x in launches]
+        #: One no-argument call per launch; a CPU launch's call has the launch's ``bounds`` (its dimensions).
+        self.calls = [_replayer(x) for x in launches]
 
     def run(self) -> None:
-        for call in self._calls:
+        for call in self.calls:
             call()
 
 
@@ -259,4 +306,5 @@ def _replayer(launch):
         forward(bounds, ref)
         return keep
 
+    call.bounds = bounds  # the launch's dimensions, which a replay may change (``physics.impacts``)
     return call

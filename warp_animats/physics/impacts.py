@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import warp as wp
 
 from ..kernels import impacts as impact_kernels
 from ..scene.spec import IMPACT_MODES
+from .backend import Replay
 
-__all__ = ["IMPACT_MODES", "ImpactSplit"]
+__all__ = ["IMPACT_MODES", "ImpactSplit", "ListedReplay"]
 
 
 class ImpactSplit:
@@ -35,6 +37,8 @@ class ImpactSplit:
 
     Attributes:
         copy_split: 1 where the copy's last step was split, int32 [copies] (written by every step).
+        copy_list: The copies that split, in increasing order, then -1, int32 [copies] (:meth:`list_split`): the
+            substeps' kernels give their threads these copies.
         copy_split_before: The same for the step before it, int32 [copies] (what the kick scaling reads).
         body_kick: Each body's kick length of the step being taken, s, float32 [B] (implicit drag).
         work: The two states the substeps run between.
@@ -55,6 +59,7 @@ class ImpactSplit:
         d = model.device
         self.copy_split = wp.zeros(model.copies, dtype=wp.int32, device=d)
         self.copy_split_before = wp.zeros(model.copies, dtype=wp.int32, device=d)
+        self.copy_list = wp.full(model.copies, -1, dtype=wp.int32, device=d)
         self.body_kick = wp.zeros(model.body_count, dtype=float, device=d)
         self.work = (model.state(), model.state())
         hold = control.command_prev is not None
@@ -77,11 +82,12 @@ class ImpactSplit:
             wp.copy(self.control.command_prev, control.command_prev)
             wp.copy(self.control.hinge_target_prev, control.hinge_target_prev)
 
-    def scale(self, state, dt: float, step: float, *, record: bool):
-        """The launch scaling ``state.body_f`` for a step of length ``step`` after the step that wrote ``state``."""
+    def scale(self, state, dt: float, step: float, *, record: bool, listed: bool = False):
+        """The launch scaling ``state.body_f`` for a step of length ``step`` after the step that wrote ``state`` (with
+        ``listed`` only the bodies of the copies in ``copy_list``)."""
         m = self.model
         return wp.launch(
-            impact_kernels.scale_kick,
+            impact_kernels.scale_kick_masked if listed else impact_kernels.scale_kick,
             dim=m.body_count,
             inputs=[
                 state.body_qd,
@@ -93,21 +99,24 @@ class ImpactSplit:
                 self.substeps,
                 float(dt),
                 float(step),
+                self.copy_list,
+                m.bodies_per_copy,
             ],
             outputs=[state.body_f],
             device=m.device,
             record_cmd=record,
         )
 
-    def kick_lengths(self, state, dt: float, step: float, *, record: bool):
+    def kick_lengths(self, state, dt: float, step: float, *, record: bool, listed: bool = False):
         """The launch writing ``body_kick``, each body's kick length for a step of length ``step`` after the step
-        that wrote ``state`` (the implicit drag's velocity change)."""
+        that wrote ``state`` (the implicit drag's velocity change; with ``listed`` only the bodies of the copies in
+        ``copy_list``)."""
         m = self.model
         return wp.launch(
-            impact_kernels.eval_kick_lengths,
+            impact_kernels.eval_kick_lengths_masked if listed else impact_kernels.eval_kick_lengths,
             dim=m.body_count,
             inputs=[state.body_qd, state.body_qd_last, self.copy_split_before, m.bodies_per_copy, self.substeps,
-                    float(dt), float(step)],
+                    float(dt), float(step), self.copy_list, m.bodies_per_copy],
             outputs=[self.body_kick],
             device=m.device,
             record_cmd=record,
@@ -138,13 +147,13 @@ class ImpactSplit:
         )
 
     def copy_back(self, src, dst, *, record: bool):
-        """The launch writing the substeps' end state ``src`` over ``dst`` for the copies that split."""
+        """The launch writing the substeps' end state ``src`` over ``dst`` for the copies in ``copy_list``."""
         m = self.model
         return wp.launch(
             impact_kernels.copy_split_copies,
             dim=m.copies,
             inputs=[
-                self.copy_split,
+                self.copy_list,
                 src.body_q,
                 src.body_qd,
                 src.body_qd_prev,
@@ -173,3 +182,43 @@ class ImpactSplit:
     def any_split(self) -> bool:
         """Whether some copy split its last step (reads the device)."""
         return bool(self.copy_split.numpy().any())
+
+    def list_split(self) -> int:
+        """Writes ``copy_list`` from ``copy_split``; returns how many copies split (on the CPU, from the host: the
+        substeps are then launched over that many copies only), or -1 on CUDA (listed on the device, not read)."""
+        m = self.model
+        if m.device.is_cpu:
+            split = np.flatnonzero(self.copy_split.numpy())
+            listed = self.copy_list.numpy()  # the array's memory: a CPU array's numpy view
+            listed[: len(split)] = split
+            listed[len(split):] = -1
+            return len(split)
+        wp.launch(impact_kernels.eval_split_list, dim=1, inputs=[self.copy_split, m.copies], outputs=[self.copy_list],
+                  device=m.device)
+        return -1
+
+
+def _listed(launch) -> bool:
+    """Whether a recorded launch is one of the substeps' kernels that give their threads the listed copies."""
+    kernel = getattr(launch, "kernel", None)
+    return kernel is not None and (kernel.key.endswith("_masked") or kernel is impact_kernels.copy_split_copies)
+
+
+class ListedReplay:
+    """The recorded substeps replayed on the CPU over the listed copies only: each launch of a kernel that gives its
+    threads the copies of ``copy_list`` runs ``count`` times its threads per copy (its dimension as recorded, over
+    every copy, divided by ``copies``); the other launches and host calls as recorded."""
+
+    def __init__(self, launches, copies: int):
+        self._replay = Replay(launches)
+        self._bounds = [
+            (call.bounds, call.bounds.size // copies)
+            for x, call in zip(launches, self._replay.calls)
+            if _listed(x) and hasattr(call, "bounds")
+        ]
+
+    def run(self, count: int) -> None:
+        """Replays the launches over the first ``count`` copies of ``copy_list``."""
+        for bounds, per_copy in self._bounds:
+            bounds.size = bounds.shape[0] = count * per_copy
+        self._replay.run()

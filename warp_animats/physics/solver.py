@@ -141,8 +141,9 @@ class Solver:
     def step(self, state_in: State, state_out: State, control: Control, dt: float, *, mask=None) -> None:
         """Advances ``state_in`` by ``dt`` seconds into ``state_out`` with the wrenches in ``state_in.body_f``.
 
-        ``mask``: optional int32 [copies]; the hinges of a copy whose entry is 0 are not projected (its ``state_out``
-        is then the unconstrained step's: for work whose result is thrown away, the substeps of refined impacts)."""
+        ``mask``: optional int32 [copies], the copies to step, then -1 (``ImpactSplit.copy_list``): only the listed
+        copies are stepped and projected, the others' ``state_out`` left as it was (the substeps of refined
+        impacts)."""
         self._launches(state_in, state_out, control, dt, record=False, mask=mask)
 
     def record_step(self, state_in: State, state_out: State, control: Control, dt: float, *, mask=None) -> list:
@@ -152,9 +153,9 @@ class Solver:
     def _launches(self, state_in, state_out, control, dt, *, record, mask=None):
         m = self.model
         if m.has_added_mass:  # effective 3x3 masses (docs/design/added_mass.md); the default path is untouched
-            out = [added_mass.integrate_bodies_added_mass(m, state_in, state_out, dt, record=record)]
+            out = [added_mass.integrate_bodies_added_mass(m, state_in, state_out, dt, record=record, mask=mask)]
         else:
-            out = [backend.integrate_bodies(m, state_in, state_out, dt, record=record)]
+            out = [backend.integrate_bodies(m, state_in, state_out, dt, record=record, mask=mask)]
         if m.hinges_per_copy == 0:
             out.append(
                 wp.launch(

@@ -20,12 +20,14 @@ import warp as wp
 
 from .. import added_mass
 from ..kernels import articulation as articulation_kernels
+from ..kernels import impacts as impact_kernels
 from ..kernels import joints as joint_kernels
 from ..kernels import muscles as muscle_kernels
 from ..muscles import MuscleArrays, eval_muscles
+from ..placeholders import placeholder
 from ..water import TriangleArrays, Water, eval_implicit_drag, eval_water
-from .backend import HostCall, Replay
-from .impacts import ImpactSplit
+from .backend import HostCall
+from .impacts import ImpactSplit, ListedReplay
 from .model import Model
 from .solver import Solver
 from .state import Control, State
@@ -126,12 +128,14 @@ class PhysicsStep:
     def _forces(self, state, control, *, record, mask=None, muscles=None) -> dict[str, list]:
         muscles = self.muscles if muscles is None else muscles
         m = self.model
+        listed = placeholder(wp.int32, m.device) if mask is None else mask
+        twist = articulation_kernels.eval_force_velocity if mask is None else impact_kernels.eval_force_velocity_masked
         parts = {
             "force_velocity": [
                 wp.launch(
-                    articulation_kernels.eval_force_velocity,
+                    twist,
                     dim=m.body_count,
-                    inputs=[state.body_qd, state.body_qd_last, state.body_qd_prev],
+                    inputs=[state.body_qd, state.body_qd_last, state.body_qd_prev, listed, m.bodies_per_copy],
                     outputs=[self.body_qd_force],
                     device=m.device,
                     record_cmd=record,
@@ -153,7 +157,7 @@ class PhysicsStep:
         if m.has_added_mass and self.added_mass_terms:
             current = self.water.current if self.water is not None else (0.0, 0.0, 0.0)
             kirchhoff = added_mass.eval_added_mass_forces(
-                m, state.body_q, self.body_qd_force, state.body_f, current=current, record=record
+                m, state.body_q, self.body_qd_force, state.body_f, current=current, mask=mask, record=record
             )
             parts["water"] = [*(parts["water"] or []), kirchhoff]
         parts["muscles"] = (
@@ -163,7 +167,7 @@ class PhysicsStep:
             if muscles is not None
             else []
         )
-        parts["hinge_torques"] = [self._hinge_torques(state, control, record)] if m.hinge_count else []
+        parts["hinge_torques"] = [self._hinge_torques(state, control, record, mask)] if m.hinge_count else []
         parts["force_terms"] = [HostCall(term, state) for term in self.force_terms]
         if not record:
             for term in self.force_terms:
@@ -203,36 +207,50 @@ class PhysicsStep:
             for i in range(k):
                 src, dst = imp.work[i % 2], imp.work[(i + 1) % 2]
                 kick = (imp, dt, h) if i == 0 else None
-                once = self._parts_once(src, dst, imp.control, h, record=record_sub, kick=kick, mask=imp.copy_split)
+                # the hold's store after the first substep only: the commands do not change within the step
+                once = self._parts_once(src, dst, imp.control, h, record=record_sub, kick=kick, mask=imp.copy_list,
+                                        hold=i == 0)
                 sub += [x for v in once.values() for x in v]
             sub.append(imp.copy_back(imp.work[k % 2], state_out, record=record_sub))
             return sub
 
         if not record:  # eager: the substeps only where a copy split
             if imp.any_split():
+                imp.list_split()
                 substeps(False)
             imp.store(record=False)  # after the substeps: they read the step before's
             return parts
         sub = substeps(True)
-        if self.model.device.is_cpu:  # only where a copy split: a host check
-            replay = Replay(sub)
-            split = HostCall(lambda: imp.any_split() and replay.run())
+        if self.model.device.is_cpu:  # only where a copy split, over those copies: a host check
+            replay = ListedReplay(sub, self.model.copies)
+
+            def split():
+                count = imp.list_split()
+                if count:
+                    replay.run(count)
+
+            split = HostCall(split)
         else:  # a captured graph cannot branch on the device's values: every step, kept where a copy split
-            split = HostCall(lambda: [x.launch() for x in sub])
+            listing = wp.launch(impact_kernels.eval_split_list, dim=1, inputs=[imp.copy_split, self.model.copies],
+                                outputs=[imp.copy_list], device=self.model.device, record_cmd=True)
+            split = HostCall(lambda: [x.launch() for x in (listing, *sub)])
         parts["impacts"] = [detect, split, imp.store(record=True)]
         return parts
 
-    def _parts_once(self, state_in, state_out, control, dt, *, record, kick=None, mask=None) -> dict[str, list]:
+    def _parts_once(
+        self, state_in, state_out, control, dt, *, record, kick=None, mask=None, hold=True
+    ) -> dict[str, list]:
         # the substeps' muscles read into their own arrays: the readings stay the step's
         muscles = None if mask is None or self.muscles is None else self._impacts.muscles
         parts = self._forces(state_in, control, record=record, mask=mask, muscles=muscles)
         kick_length = None
         if kick is not None:  # refined impacts (split, dt, step): the kick after a step of another length
+            listed = mask is not None
             if self.implicit_drag:  # its length, for the implicit velocity change
-                lengths = kick[0].kick_lengths(state_in, kick[1], kick[2], record=record)
+                lengths = kick[0].kick_lengths(state_in, kick[1], kick[2], record=record, listed=listed)
                 kick_length = kick[0].body_kick
             else:  # the explicit forces scaled to it
-                lengths = kick[0].scale(state_in, kick[1], kick[2], record=record)
+                lengths = kick[0].scale(state_in, kick[1], kick[2], record=record, listed=listed)
             parts["force_terms"] = [*parts["force_terms"], lengths] if record else []
         if self.implicit_drag:  # every force is in: the step's velocity change made linearly implicit in the drag
             launches = eval_implicit_drag(
@@ -244,7 +262,7 @@ class PhysicsStep:
             parts["solver"] = self.solver.record_step(state_in, state_out, control, dt, mask=mask)
         else:
             self.solver.step(state_in, state_out, control, dt, mask=mask)
-        if control.command_prev is not None:  # the zero-order hold: what this step kicked with
+        if control.command_prev is not None and hold:  # the zero-order hold: what this step kicked with
             store = wp.launch(
                 muscle_kernels.store_controls,
                 dim=max(control.command.shape[0], control.hinge_target.shape[0]),
@@ -257,10 +275,10 @@ class PhysicsStep:
                 parts["hold"] = [store]
         return parts
 
-    def _hinge_torques(self, state, control, record):
+    def _hinge_torques(self, state, control, record, mask=None):
         m = self.model
         return wp.launch(
-            joint_kernels.eval_hinge_torques,
+            joint_kernels.eval_hinge_torques if mask is None else impact_kernels.eval_hinge_torques_masked,
             dim=m.copies,
             inputs=[
                 state.body_q,
@@ -279,6 +297,7 @@ class PhysicsStep:
                 m.hinge_limit_ke,
                 m.hinge_limit_kd,
                 m.hinges_per_copy,
+                placeholder(wp.int32, m.device) if mask is None else mask,
             ],
             outputs=[state.body_f],
             device=m.device,
