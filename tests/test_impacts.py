@@ -100,10 +100,13 @@ def test_the_replayed_step_is_the_eager_one(monkeypatch, drag):
     scene = dataclasses.replace(base, simulation=sim, water=water)
     no = scene.n_outputs
 
-    def wave(t):  # 12.5 Hz, a 0.5: the tail slams its limits every stroke
-        return 0.5 + 0.5 * np.sin(2.0 * np.pi * 12.5 * t - np.arange(no)[None, :])
+    phases = np.array([[0.0], [2.0], [4.0]])  # three copies whose impacts fall in different steps
 
-    replayed = rollout.Evaluator(scene, capacity=1, device="cpu").evaluate_open_loop(wave, count=1).fitness
+    def wave(t):  # 12.5 Hz, a 0.5: the tail slams its limits every stroke
+        return 0.5 + 0.5 * np.sin(2.0 * np.pi * 12.5 * t - np.arange(no)[None, :] + phases)
+
+    # replayed: the substeps launched over the copies that split only; eager: over every copy, the rest returning
+    replayed = rollout.Evaluator(scene, capacity=3, device="cpu").evaluate_open_loop(wave, count=3).fitness
 
     def eager(self):
         w = self.world
@@ -112,8 +115,9 @@ def test_the_replayed_step_is_the_eager_one(monkeypatch, drag):
             w.state.assign(w.next_state)
 
     monkeypatch.setattr(rollout.Evaluator, "_physics", eager)
-    ev = rollout.Evaluator(scene, capacity=1, device="cpu")
-    np.testing.assert_array_equal(ev.evaluate_open_loop(wave, count=1).fitness, replayed)
+    ev = rollout.Evaluator(scene, capacity=3, device="cpu")
+    np.testing.assert_array_equal(ev.evaluate_open_loop(wave, count=3).fitness, replayed)
+    assert len(set(replayed.tolist())) == 3
     assert ev.world.physics._impacts.copy_split_before is not None
 
 

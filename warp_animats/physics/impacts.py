@@ -5,9 +5,10 @@ Every copy whose step brought a hinge onto a hard limit from inside takes that s
 ``(h_before + h) / 2h``; with implicit drag that length enters its velocity change): the impact's error is a step
 ``h``'s, first order still, ``K`` times smaller. Guarantees: a copy with no new impact in a step and none in the one
 before gets the values of ``impacts = "step"`` bit for bit; a copy's result and muscle readings do not depend on the
-other copies; one thread owns what it writes. The substeps' water and projection are masked to the copies that
-impacted; they run on the CPU only in steps where some copy did (a host check), on CUDA every step. Force terms are
-called at every substep. Rationale and measurements: ``docs/design/physics.md``, "Impacts in refined steps".
+other copies; one thread owns what it writes. Every kernel of a substep gives its threads the copies that impacted
+(``copy_list``); on the CPU the substeps run only in steps where some copy did (a host check), launched over those
+copies only (:class:`ListedReplay`), on CUDA every step. Force terms are called at every substep. Rationale and
+measurements: ``docs/design/physics.md``, "Impacts in refined steps".
 """
 
 from __future__ import annotations
