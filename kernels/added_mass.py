@@ -11,6 +11,8 @@ Used only with added mass on, so the default path keeps its kernels and its bits
 
 import warp as wp
 
+from .listed import listed_body
+
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
 wp.set_module_options({"enable_backward": False})
 
@@ -43,11 +45,10 @@ def _integrate_added_mass_kernel(masked: bool = False, module=None):
         gyroscopic term, as warp.sim's; the added inertia's is a Kirchhoff term, :func:`eval_added_mass_forces`),
         turned as warp.sim turns."""
         b = wp.tid()
-        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
-            listed = copy_list[b // mask_bodies_per_copy]
-            if listed < 0:
+        if wp.static(masked):  # thread b: a body of a listed copy
+            b = listed_body(copy_list, b, mask_bodies_per_copy)
+            if b < 0:
                 return
-            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         q = body_q[b]
         qd = body_qd[b]
         f = body_f[b]
@@ -95,11 +96,10 @@ def _added_mass_forces_kernel(masked: bool = False, module=None):
         and the velocity ``v`` relative to the (uniform, steady) current, the force ``-w x (A v) + A (w x v)`` and the
         torque ``-w x (D w) - v x (A v)`` (the last is Munk's moment)."""
         b = wp.tid()
-        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
-            listed = copy_list[b // mask_bodies_per_copy]
-            if listed < 0:
+        if wp.static(masked):  # thread b: a body of a listed copy
+            b = listed_body(copy_list, b, mask_bodies_per_copy)
+            if b < 0:
                 return
-            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         rot = wp.transform_get_rotation(body_q[b])
         A = body_added_mass[b]
         D = body_added_inertia[b]

@@ -14,6 +14,7 @@ Second order where nothing impacts; servo drives are first order. Why, and measu
 import warp as wp
 
 from .joints import hinge_angle_of
+from .listed import listed_body
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
 wp.set_module_options({"enable_backward": False})
@@ -300,11 +301,10 @@ def _force_velocity_kernel(masked: bool = False, module=None):
         and the twist is used as it is. Writes nothing else, so it may be called any number of times between steps.
         """
         b = wp.tid()
-        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
-            listed = copy_list[b // mask_bodies_per_copy]
-            if listed < 0:
+        if wp.static(masked):  # thread b: a body of a listed copy
+            b = listed_body(copy_list, b, mask_bodies_per_copy)
+            if b < 0:
                 return
-            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         qd = body_qd[b]
         out = qd
         if written_by_last_step(qd, body_qd_last[b]):

@@ -14,6 +14,7 @@ import warp as wp
 from . import added_mass, articulation, articulation_direct, joints, muscles, water, water_implicit
 from .articulation import written_by_last_step
 from .joints import hinge_angle
+from .listed import listed_body
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
 wp.set_module_options({"enable_backward": False})
@@ -104,11 +105,10 @@ def _scale_kick_kernel(masked: bool = False):
         ``dt`` wrote, scaled by ``(h_before + step) / (2 step)`` with the gravity it adds; unchanged where the lengths
         are equal or the state is not the one a step wrote (``body_qd`` differs from ``body_qd_last``: a reset)."""
         b = wp.tid()
-        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
-            listed = copy_list[b // mask_bodies_per_copy]
-            if listed < 0:
+        if wp.static(masked):  # thread b: a body of a listed copy
+            b = listed_body(copy_list, b, mask_bodies_per_copy)
+            if b < 0:
                 return
-            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         before = step_before(copy_split_before, b, bodies_per_copy, substeps, dt)
         if before != step and written_by_last_step(body_qd[b], body_qd_last[b]):
             c = (before + step) / (2.0 * step)
@@ -143,11 +143,10 @@ def _kick_lengths_kernel(masked: bool = False):
         """Each body's kick length for a step of length ``step``, ``(h_before + step) / 2`` (implicit drag: the velocity
         change it integrates; :func:`scale_kick` for explicit forces), ``step`` where the state is not a step's."""
         b = wp.tid()
-        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
-            listed = copy_list[b // mask_bodies_per_copy]
-            if listed < 0:
+        if wp.static(masked):  # thread b: a body of a listed copy
+            b = listed_body(copy_list, b, mask_bodies_per_copy)
+            if b < 0:
                 return
-            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         before = step_before(copy_split_before, b, bodies_per_copy, substeps, dt)
         kick = step
         if before != step and written_by_last_step(body_qd[b], body_qd_last[b]):

@@ -21,6 +21,7 @@ from .buoyancy import (
     submerged_pressure,
     wet_pieces,
 )
+from .listed import listed_body
 from .water_implicit import assemble_jacobian, face_blocks, leading_moments
 from .water_planar import planar_blocks, planar_moments
 
@@ -439,11 +440,10 @@ def _water_kernel(exact: bool, jacobian: bool, planar_only: bool = False, masked
         form: over a closed mesh the exact per-triangle integral is ``rho V g`` up through the centroid of volume.
         """
         b = wp.tid()
-        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
-            listed = copy_list[b // mask_bodies_per_copy]
-            if listed < 0:
+        if wp.static(masked):  # thread b: a body of a listed copy
+            b = listed_body(copy_list, b, mask_bodies_per_copy)
+            if b < 0:
                 return
-            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         X = body_q[b]
         rot = wp.transform_get_rotation(X)
         qd = body_qd[b]

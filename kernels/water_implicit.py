@@ -17,6 +17,7 @@ import warp as wp
 
 from .block6 import matvec6, rotated_sym6, spd_inverse6
 from .buoyancy import lead_count, odd_sign_first
+from .listed import listed_body
 
 # forward only: nothing differentiates the simulation, and the adjoints would double the compile time
 wp.set_module_options({"enable_backward": False})
@@ -142,11 +143,10 @@ def _implicit_drag_kernel(masked: bool = False, module=None):
         steps of unequal lengths, refined impacts: ``(M - k J / 2) dxi = k F``), the wrench still that of a step ``dt``.
         """
         b = wp.tid()
-        if wp.static(masked):  # thread b: body b % per-copy of the (b // per-copy)-th listed copy
-            listed = copy_list[b // mask_bodies_per_copy]
-            if listed < 0:
+        if wp.static(masked):  # thread b: a body of a listed copy
+            b = listed_body(copy_list, b, mask_bodies_per_copy)
+            if b < 0:
                 return
-            b = listed * mask_bodies_per_copy + b % mask_bodies_per_copy
         rot = wp.transform_get_rotation(body_q[b])
         qd = body_qd[b]
         f = body_f[b]

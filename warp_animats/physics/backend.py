@@ -17,6 +17,7 @@ import numpy as np
 import warp as wp
 
 from .. import mesh as meshlib
+from ..kernels.listed import listed_body
 
 __all__ = ["UP", "Articulation", "HostCall", "Replay", "build_articulation", "integrate_bodies"]
 
@@ -208,11 +209,9 @@ def integrate_bodies_masked(
     """warp.sim's ``integrate_bodies`` (its ``integrate_rigid_body``, no angular damping) for the listed copies'
     bodies: thread ``b`` steps body ``b % bodies_per_copy`` of copy ``copy_list[b // bodies_per_copy]`` (-1: none);
     the others' outputs are left as they were (refined impacts' substeps)."""
-    b = wp.tid()
-    listed = copy_list[b // bodies_per_copy]
-    if listed < 0:
+    b = listed_body(copy_list, wp.tid(), bodies_per_copy)
+    if b < 0:
         return
-    b = listed * bodies_per_copy + b % bodies_per_copy
     q_new, qd_new = wp.sim.integrator.integrate_rigid_body(
         body_q[b], body_qd[b], body_f[b], body_com[b], body_inertia[b], body_inv_mass[b], body_inv_inertia[b],
         gravity, 0.0, dt,
