@@ -194,9 +194,21 @@ class ImpactSplit:
             listed[: len(split)] = split
             listed[len(split):] = -1
             return len(split)
-        wp.launch(impact_kernels.eval_split_list, dim=1, inputs=[self.copy_split, m.copies], outputs=[self.copy_list],
-                  device=m.device)
+        self.list_launch(record=False)
         return -1
+
+    def list_launch(self, *, record: bool):
+        """The device launch writing ``copy_list`` from ``copy_split`` (one thread; CUDA's listing, which a captured
+        graph replays every step)."""
+        m = self.model
+        return wp.launch(
+            impact_kernels.eval_split_list,
+            dim=1,
+            inputs=[self.copy_split, m.copies],
+            outputs=[self.copy_list],
+            device=m.device,
+            record_cmd=record,
+        )
 
 
 def _listed(launch) -> bool:

@@ -208,8 +208,8 @@ class Solver:
         if self.config.solver == "direct":  # kernels/articulation_direct.py, with its scratch arrays
             kernel = direct_kernels.solve_hinges_direct_added_mass if added else direct_kernels.solve_hinges_direct
             if mask is not None:
-                masked = impact_kernels.solve_hinges_direct_added_mass_masked, impact_kernels.solve_hinges_direct_masked
-                kernel = masked[0] if added else masked[1]
+                kernel = (impact_kernels.solve_hinges_direct_added_mass_masked if added
+                          else impact_kernels.solve_hinges_direct_masked)
             mass6 = self._no_mass6
             if self.inverse_mass6 is not None:
                 kernel, mass6 = direct_kernels.solve_hinges_direct_mass6, self.inverse_mass6
@@ -226,8 +226,7 @@ class Solver:
         else:
             kernel = articulation_kernels.solve_hinges_added_mass if added else articulation_kernels.solve_hinges
             if mask is not None:
-                masked = impact_kernels.solve_hinges_added_mass_masked, impact_kernels.solve_hinges_masked
-                kernel = masked[0] if added else masked[1]
+                kernel = impact_kernels.solve_hinges_added_mass_masked if added else impact_kernels.solve_hinges_masked
             inputs += [*sizes, self.config.iterations, placeholder(wp.int32, m.device) if mask is None else mask]
             outputs = [self._lambda, *outputs]
         out.append(

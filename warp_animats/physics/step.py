@@ -231,8 +231,7 @@ class PhysicsStep:
 
             split = HostCall(split)
         else:  # a captured graph cannot branch on the device's values: every step, kept where a copy split
-            listing = wp.launch(impact_kernels.eval_split_list, dim=1, inputs=[imp.copy_split, self.model.copies],
-                                outputs=[imp.copy_list], device=self.model.device, record_cmd=True)
+            listing = imp.list_launch(record=True)
             split = HostCall(lambda: [x.launch() for x in (listing, *sub)])
         parts["impacts"] = [detect, split, imp.store(record=True)]
         return parts
